@@ -1,0 +1,1 @@
+"""Batch runs and parameter sweeps on a local pool or a Dask cluster."""

@@ -1,0 +1,1 @@
+"""Set-up calibration: trocar point, instrument tip offset, wrist servo zeros."""

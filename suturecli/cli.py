@@ -1,0 +1,44 @@
+"""The `suture` command line: wiring only; every command lives in suturecli/commands/."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from . import __version__
+from .commands import plan as plan_cmd
+from .commands import task_tools
+
+app = typer.Typer(
+    name="suture",
+    help="Plan, simulate and execute autonomous RCM suturing with a TM5-700 + EndoWrist.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"suturecli {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """suturecli: plan, simulate and execute autonomous RCM suturing."""
+
+
+app.command("plan")(plan_cmd.plan)
+app.command("check")(task_tools.check)
+app.command("schema")(task_tools.schema)
+
+
+def run() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,1 @@
+"""CLI command modules: each imports only typer at module level; heavy imports happen inside."""

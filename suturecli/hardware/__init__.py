@@ -1,0 +1,1 @@
+"""Hardware path: TM5-700 listen node and Modbus state, EndoWrist servos, supervisor, emulator."""

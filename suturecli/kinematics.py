@@ -1,0 +1,104 @@
+"""Forward kinematics and point Jacobians of the tool, all through Pinocchio.
+
+Points along the tool (DESIGN.md "The system"): P = instrument_base (start of the shaft on the flange
+axis), P_tool = shaft_end (wrist-pitch axis), jaw tip. P and P_tool do not depend on q6..q8.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import Robot
+
+ARM_DOF = 5  # q1..q5 move P and P_tool; q6 rolls the shaft about its own axis
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class ToolPose(NamedTuple):
+    """Tool points and frames in the base frame for one configuration."""
+
+    p_base_P: np.ndarray
+    p_base_tool: np.ndarray
+    p_base_jaw: np.ndarray
+    R_base_jaw: np.ndarray
+    R_base_flange: np.ndarray
+
+
+class Kinematics:
+    """Pinocchio model + data of one robot; the only holder of mutable kinematic state."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        ids = robot.frame_ids
+        self._f_flange = ids["flange"]
+        self._f_P = ids["instrument_base"]
+        self._f_tool = ids["shaft_end"]
+        self._f_jaw = ids["jaw_tip"]
+
+    def pose(self, q: np.ndarray) -> ToolPose:
+        """Forward kinematics of the tool points for joints q (8,) [rad]."""
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q)
+        oMf = (
+            pin.updateFramePlacement(model, data, self._f_P),
+            pin.updateFramePlacement(model, data, self._f_tool),
+            pin.updateFramePlacement(model, data, self._f_jaw),
+            pin.updateFramePlacement(model, data, self._f_flange),
+        )
+        return ToolPose(
+            oMf[0].translation.copy(),
+            oMf[1].translation.copy(),
+            oMf[2].translation.copy(),
+            oMf[2].rotation.copy(),
+            oMf[3].rotation.copy(),
+        )
+
+    def point_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(p_P, p_tool, J_P, J_tool): positions and 3x5 linear Jacobians over q1..q5 (eq. 3)."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        p_P = pin.updateFramePlacement(model, data, self._f_P).translation.copy()
+        p_tool = pin.updateFramePlacement(model, data, self._f_tool).translation.copy()
+        J_P = pin.getFrameJacobian(model, data, self._f_P, LWA)[:3, :ARM_DOF]
+        J_tool = pin.getFrameJacobian(model, data, self._f_tool, LWA)[:3, :ARM_DOF]
+        return p_P, p_tool, J_P, J_tool
+
+    def flange_jacobian(self, q: np.ndarray) -> tuple[pin.SE3, np.ndarray]:
+        """Flange placement and its 6x8 Jacobian in LOCAL_WORLD_ALIGNED (linear; angular)."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, self._f_flange)
+        return oMf.copy(), pin.getFrameJacobian(model, data, self._f_flange, LWA).copy()
+
+
+def needle_tip_offset(radius: float, grasp_rad: float) -> np.ndarray:
+    """Needle tip in the jaw frame: circle centre at -r x8 in the x8-y8 plane (DESIGN.md).
+
+    The tip leads the grasp by `grasp_rad` along the direction of travel, which is -y8 (the arc of
+    eq. 28 with the paper's n of eq. 27 runs f -> g with decreasing theta, and y8 = z8 x x8 points
+    along increasing theta).
+    """
+    return radius * np.array([math.cos(grasp_rad) - 1.0, -math.sin(grasp_rad), 0.0])
+
+
+def needle_points_in_jaw(radius: float, arc_rad: float, grasp_rad: float, n: int = 60) -> np.ndarray:
+    """Points along the whole needle (tip first) in the jaw frame, for drawing."""
+    a = np.linspace(grasp_rad, grasp_rad - arc_rad, n)
+    return radius * np.stack([np.cos(a) - 1.0, -np.sin(a), np.zeros_like(a)], axis=1)
+
+
+def rcm_distance(p_P: np.ndarray, p_tool: np.ndarray, trocar: np.ndarray) -> float:
+    """RCM error: distance from the trocar to the shaft segment [P, P_tool] (DESIGN.md "Metrics")."""
+    axis = p_tool - p_P
+    lam = float(np.clip((trocar - p_P) @ axis / (axis @ axis), 0.0, 1.0))
+    return float(np.linalg.norm(trocar - (p_P + lam * axis)))
+
+
+

@@ -1,0 +1,57 @@
+"""CSV logs and JSON summaries (units in the column names; deterministic formatting)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from .metrics import json_ready
+
+JOINT_COLUMNS = [f"q{i}" for i in range(1, 9)]
+TIP_COLUMNS = ["tip_x_m", "tip_y_m", "tip_z_m"]
+FMT = "%.12g"
+
+
+def write_csv(path: Path, header: list[str], columns: list[np.ndarray]) -> None:
+    """Write columns (each (N,) or (N, k)) under header; %.12g keeps 1e-12 relative precision."""
+    data = np.column_stack([np.asarray(c, dtype=float).reshape(len(c), -1) for c in columns])
+    if data.shape[1] != len(header):
+        raise ValueError(f"{path.name}: {data.shape[1]} columns for {len(header)} names")
+    np.savetxt(path, data, delimiter=",", header=",".join(header), comments="", fmt=FMT)
+
+
+def plan_csv_header() -> list[str]:
+    return ["t_s", *JOINT_COLUMNS, *TIP_COLUMNS, "tip_error_m", "rcm_error_m"]
+
+
+def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    """summary.json, keys in insertion order, floats as Python repr (round-trips exactly)."""
+    path.write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+
+
+class RowWriter:
+    """Append CSV rows as they arrive and flush each one (a crash loses nothing)."""
+
+    def __init__(self, path: Path, header: list[str]) -> None:
+        self.path = path
+        self._fh: IO[str] = path.open("w", encoding="utf-8", newline="")
+        self._fh.write(",".join(header) + "\n")
+        self._fh.flush()
+        self.width = len(header)
+
+    def write(self, row: np.ndarray | list[float]) -> None:
+        self._fh.write(",".join(FMT % v for v in row) + "\n")
+        self._fh.flush()
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self) -> RowWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

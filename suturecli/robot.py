@@ -1,0 +1,166 @@
+"""Robot files: the robot YAML (calibration and hardware settings) and the URDF it points to.
+
+The URDF is the one kinematic and dynamic description (DESIGN.md "Conventions"); the YAML's `tool`
+section only patches the two calibrated fixed joints before Pinocchio or PyBullet reads it.
+"""
+
+from __future__ import annotations
+
+import functools
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import TaskError
+from .resources import resolve_robot_file
+from .validation import Real, Vec3, format_validation_error
+from .yamlio import load_mapping
+
+ARM_JOINTS = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
+WRIST_JOINTS = ("wrist_pitch", "wrist_yaw")
+JOINT_NAMES = ARM_JOINTS + WRIST_JOINTS
+FRAME_NAMES = ("flange", "instrument_base", "shaft_end", "jaw_tip")
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ToolSection(_Section):
+    adapter_length_m: Real | None = Field(default=None, gt=0.0, lt=0.5)
+    jaw_tip_offset_m: Vec3 | None = None
+
+
+class TmSection(_Section):
+    listen_port: int = Field(default=5890, ge=1, le=65535)
+    modbus_port: int = Field(default=502, ge=1, le=65535)
+    modbus_unit: int = Field(default=1, ge=0, le=255)
+    pvt_dt_unit: str = Field(default="s", pattern="^(s|ms)$")
+    min_segment_s: Real = Field(default=0.025, gt=0.0, le=1.0)
+    approach_speed_fraction: Real = Field(default=0.1, gt=0.0, le=1.0)
+
+
+class RobotConfig(_Section):
+    """Validated robot YAML."""
+
+    name: str
+    urdf: str
+    tool: ToolSection = ToolSection()
+    tm: TmSection = TmSection()
+    servo: dict[str, Any] | None = None
+    coupling: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Per-joint limits ordered q1..q8: position [rad], speed [rad/s], effort [N m]."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A loaded robot: its config, the patched URDF text and the Pinocchio model built from it."""
+
+    config: RobotConfig
+    yaml_path: Path
+    urdf_text: str
+    model: Any  # pinocchio.Model
+    limits: JointLimits
+    frame_ids: dict[str, int]
+    adapter_length_m: float
+    shaft_length_m: float
+
+    @property
+    def name(self) -> str:
+        return self.config.name
+
+
+def _set_origin_xyz(root: ET.Element, joint: str, xyz: tuple[float, float, float]) -> None:
+    node = root.find(f"./joint[@name='{joint}']/origin")
+    if node is None:
+        raise TaskError(f"URDF: fixed joint '{joint}' with an <origin> is required")
+    node.set("xyz", " ".join(repr(float(v)) for v in xyz))
+
+
+def render_urdf(urdf_path: Path, tool: ToolSection) -> str:
+    """URDF text with the robot YAML's calibration overrides applied (adapter length, jaw tip)."""
+    try:
+        root = ET.fromstring(urdf_path.read_text(encoding="utf-8"))
+    except (OSError, ET.ParseError) as exc:
+        raise TaskError(f"{urdf_path}: cannot read URDF ({exc})") from None
+    if tool.adapter_length_m is not None:
+        _set_origin_xyz(root, "adapter_joint", (0.0, 0.0, tool.adapter_length_m))
+    if tool.jaw_tip_offset_m is not None:
+        _set_origin_xyz(root, "jaw_tip_joint", tool.jaw_tip_offset_m)
+    return ET.tostring(root, encoding="unicode")
+
+
+def load_robot_config(path: Path) -> RobotConfig:
+    """Read and validate a robot YAML."""
+    data = load_mapping(path, "robot")
+    try:
+        return RobotConfig.model_validate(data)
+    except ValidationError as exc:
+        raise TaskError(f"{path}: {format_validation_error(exc)}") from None
+
+
+def _limits(model: Any) -> JointLimits:
+    return JointLimits(
+        lower=np.array(model.lowerPositionLimit, dtype=float),
+        upper=np.array(model.upperPositionLimit, dtype=float),
+        velocity=np.array(model.velocityLimit, dtype=float),
+        effort=np.array(model.effortLimit, dtype=float),
+    )
+
+
+def _check_structure(model: Any, path: Path) -> dict[str, int]:
+    names = tuple(model.names[1:])
+    if names != JOINT_NAMES or model.nq != 8:
+        raise TaskError(f"{path}: URDF joints must be {', '.join(JOINT_NAMES)}; found {', '.join(names)}")
+    ids = {}
+    for frame in FRAME_NAMES:
+        if not model.existFrame(frame):
+            raise TaskError(f"{path}: URDF has no frame '{frame}'")
+        ids[frame] = model.getFrameId(frame)
+    return ids
+
+
+@functools.lru_cache(maxsize=8)
+def _load_cached(path: Path, mtime_ns: int) -> Robot:
+    import pinocchio as pin
+
+    config = load_robot_config(path)
+    urdf_path = (path.parent / config.urdf).resolve()
+    text = render_urdf(urdf_path, config.tool)
+    try:
+        model = pin.buildModelFromXML(text)
+    except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError on bad URDF
+        raise TaskError(f"{urdf_path}: Pinocchio cannot build the model ({exc})") from None
+    frame_ids = _check_structure(model, urdf_path)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.zeros(model.nq))
+    p = {f: data.oMf[i].translation.copy() for f, i in frame_ids.items()}
+    return Robot(
+        config=config,
+        yaml_path=path,
+        urdf_text=text,
+        model=model,
+        limits=_limits(model),
+        frame_ids=frame_ids,
+        adapter_length_m=float(np.linalg.norm(p["instrument_base"] - p["flange"])),
+        shaft_length_m=float(np.linalg.norm(p["shaft_end"] - p["instrument_base"])),
+    )
+
+
+def load_robot(ref: str, relative_to: Path | None = None) -> Robot:
+    """Load a robot by bundled name or YAML path (cached while the file is unchanged)."""
+    path = resolve_robot_file(ref, relative_to).resolve()
+    return _load_cached(path, path.stat().st_mtime_ns)

@@ -1,0 +1,1 @@
+"""PyBullet dynamic simulation: plant, computed-torque control, online RCM controller."""

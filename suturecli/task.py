@@ -1,0 +1,241 @@
+"""Task files: the pydantic schema (`extra="forbid"`), loading, and the physical sanity checks.
+
+Fixed key paths (users' scripts rely on them): `trocar`, `tissue.normal`, `needle.radius`,
+`stitches[].entry/exit`, `gains.k1/k2`, `damping.sigma0/p_s`, `robot`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import TaskError
+from .resources import DEFAULT_ROBOT
+from .validation import Real, Vec3, format_validation_error
+from .yamlio import load_mapping
+
+SURFACE_TOLERANCE_M = 1e-6
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Tissue(_Section):
+    """Tissue surface: a plane through `point` (default: the first entry) with unit `normal`."""
+
+    normal: Vec3 = (0.0, 0.0, 1.0)
+    point: Vec3 | None = None
+
+
+class Needle(_Section):
+    """Circular needle held at the jaw tip (DESIGN.md "The system")."""
+
+    radius: Real = Field(gt=0.0, le=0.1, description="needle radius [m]")
+    arc_deg: Real = Field(default=180.0, gt=0.0, le=360.0, description="needle arc length [deg]")
+    grasp_deg: Real = Field(default=140.0, gt=0.0, le=360.0, description="grasp angle behind the tip [deg]")
+    overshoot_deg: Real = Field(default=15.0, ge=0.0, le=90.0, description="tip travel past the exit [deg]")
+
+
+class Stitch(_Section):
+    entry: Vec3
+    exit: Vec3
+
+
+class Gains(_Section):
+    """RCM controller gains of eq. 7 [1/s]."""
+
+    k1: Real = Field(gt=0.0, le=1.0e4)
+    k2: Real = Field(gt=0.0, le=1.0e4)
+
+
+class Damping(_Section):
+    """Variable damping of eq. 21-23: sigma = sigma0 (1 - p/p_s) when p < p_s."""
+
+    sigma0: Real = Field(ge=0.0)
+    p_s: Real = Field(gt=0.0)
+
+
+class Motion(_Section):
+    waypoints: int = Field(default=400, ge=10, le=100_000, description="s of eq. 29, per throw")
+    stitch_duration_s: Real = Field(default=6.0, gt=0.0, le=600.0)
+    transfer_duration_s: Real = Field(default=4.0, gt=0.0, le=600.0)
+    transfer_waypoints: int = Field(default=200, ge=10, le=100_000)
+    rate_hz: Real = Field(default=1000.0, ge=10.0, le=20_000.0)
+    clearance_m: Real = Field(default=0.015, ge=0.0, le=0.2, description="lift above the tissue between throws")
+
+
+class Compensation(_Section):
+    """Tip compensation of eq. 37-38."""
+
+    tol_m: Real = Field(default=1e-8, gt=0.0, le=1e-3, description="stop when |e_k| < tol [m]")
+    max_iterations: int = Field(default=20, ge=1, le=200)
+
+
+class Acceptance(_Section):
+    """Limits a plan must meet for exit 0 (DESIGN.md "Metrics")."""
+
+    tip_error_m: Real = Field(default=1e-6, gt=0.0)
+    rcm_error_m: Real = Field(default=1e-6, gt=0.0)
+    entry_exit_error_m: Real = Field(default=1e-5, gt=0.0)
+    bite_depth_error_m: Real = Field(default=2e-5, gt=0.0)
+    min_insertion_m: Real = Field(default=0.03, ge=0.0, description="wrist-pitch axis past the trocar")
+
+
+class Plant(_Section):
+    """Deliberate plant/model mismatch for `suture sim`."""
+
+    mass_scale: Real = Field(default=1.0, gt=0.0, le=10.0)
+    joint_damping: Real = Field(default=0.0, ge=0.0, le=100.0, description="[N m s/rad]")
+    sensor_noise: Real = Field(default=0.0, ge=0.0, le=0.1, description="joint angle noise SD [rad]")
+    seed: int = Field(default=0, ge=0)
+    payload_kg: Real = Field(default=0.0, ge=0.0, le=6.0, description="extra mass at the jaw tip")
+    friction_nm: Real = Field(default=0.0, ge=0.0, le=10.0, description="Coulomb friction per joint")
+
+
+class SimAcceptance(_Section):
+    tip_error_m: Real = Field(default=5e-5, gt=0.0)
+    rcm_error_m: Real = Field(default=5e-5, gt=0.0)
+
+
+class Sim(_Section):
+    rate_hz: Real = Field(default=1000.0, ge=100.0, le=20_000.0)
+    control: Literal["task", "joint"] = "task"
+    kp: Real | list[Real] = Field(default=900.0, description="computed-torque Kp [1/s^2], scalar or 8")
+    kd: Real | list[Real] = Field(default=60.0, description="computed-torque Kd [1/s], scalar or 8")
+    settle_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold time after the motion")
+    plant: Plant = Plant()
+    acceptance: SimAcceptance = SimAcceptance()
+
+
+class RunLimits(_Section):
+    """Supervisor stop limits and acceptance for `suture run`."""
+
+    rcm_error_m: Real = Field(default=2e-3, gt=0.0)
+    tip_error_m: Real = Field(default=2e-3, gt=0.0)
+    feedback_age_s: Real = Field(default=0.1, gt=0.0, le=5.0)
+    accept_rcm_error_m: Real = Field(default=5e-4, gt=0.0)
+    accept_tip_error_m: Real = Field(default=5e-4, gt=0.0)
+
+
+class Run(_Section):
+    limits: RunLimits = RunLimits()
+    speed_fraction_approach: Real = Field(default=0.1, gt=0.0, le=1.0)
+
+
+class Task(_Section):
+    """A suturing task file."""
+
+    name: str | None = Field(default=None, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+    description: str | None = None
+    robot: str = DEFAULT_ROBOT
+    trocar: Vec3 = Field(description="trocar (incision) point in the robot base frame [m]")
+    tissue: Tissue = Tissue()
+    needle: Needle
+    stitches: list[Stitch] = Field(min_length=1, max_length=100)
+    gains: Gains
+    damping: Damping
+    motion: Motion = Motion()
+    compensation: Compensation = Compensation()
+    acceptance: Acceptance = Acceptance()
+    sim: Sim = Sim()
+    run: Run = Run()
+
+
+class LoadedTask(BaseModel):
+    """A validated task with its resolved name and where it came from."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True)
+
+    task: Task
+    name: str
+    source: Path | None
+
+
+def unit_normal(task: Task) -> np.ndarray:
+    """The tissue normal t as a unit vector."""
+    n = np.asarray(task.tissue.normal, dtype=float)
+    return n / np.linalg.norm(n)
+
+
+def surface_point(task: Task) -> np.ndarray:
+    """A point of the tissue surface plane."""
+    point = task.tissue.point if task.tissue.point is not None else task.stitches[0].entry
+    return np.asarray(point, dtype=float)
+
+
+def _fmt_mm(x: float) -> str:
+    return f"{x * 1e3:.3f} mm"
+
+
+def check_geometry(task: Task) -> None:
+    """Physical checks pydantic cannot express; each error names the field (eq. 24-26 need 0 < p < 2r)."""
+    n = np.asarray(task.tissue.normal, dtype=float)
+    if np.linalg.norm(n) < 1e-9:
+        raise TaskError("tissue.normal: must be a non-zero vector")
+    t = unit_normal(task)
+    origin = surface_point(task)
+    r = task.needle.radius
+    trocar_height = float(t @ (np.asarray(task.trocar) - origin))
+    if trocar_height <= 0.0:
+        raise TaskError(f"trocar: {_fmt_mm(-trocar_height)} below the tissue surface; it must be above it")
+    if task.needle.grasp_deg >= task.needle.arc_deg:
+        raise TaskError(
+            f"needle.grasp_deg: {task.needle.grasp_deg:g} deg is not on a {task.needle.arc_deg:g} deg needle"
+        )
+    for i, st in enumerate(task.stitches):
+        f, g = np.asarray(st.entry), np.asarray(st.exit)
+        for key, point in (("entry", f), ("exit", g)):
+            off = float(t @ (point - origin))
+            if abs(off) > SURFACE_TOLERANCE_M:
+                raise TaskError(
+                    f"stitches[{i}].{key}: {_fmt_mm(off)} off the tissue surface "
+                    f"(plane through tissue.point with normal tissue.normal)"
+                )
+        p = float(np.linalg.norm(f - g))
+        if p < 1e-6:
+            raise TaskError(f"stitches[{i}]: entry and exit are the same point")
+        if p >= 2.0 * r:
+            raise TaskError(
+                f"stitches[{i}]: chord |entry - exit| = {_fmt_mm(p)} must be less than the needle diameter "
+                f"2 * needle.radius = {_fmt_mm(2 * r)}"
+            )
+        span_deg = math.degrees(2.0 * math.asin(p / (2.0 * r)))
+        needed = span_deg + task.needle.overshoot_deg
+        if task.needle.grasp_deg <= needed:
+            raise TaskError(
+                f"needle.grasp_deg: {task.needle.grasp_deg:g} deg would pull the jaws into the tissue on "
+                f"stitches[{i}]; it must exceed the bite arc plus overshoot, {needed:.1f} deg"
+            )
+
+
+def task_from_mapping(data: dict[str, Any], source: str, default_name: str = "task") -> LoadedTask:
+    """Validate a parsed mapping as a task (pydantic schema, then geometry)."""
+    try:
+        task = Task.model_validate(data)
+    except ValidationError as exc:
+        raise TaskError(f"{source}: {format_validation_error(exc)}") from None
+    try:
+        check_geometry(task)
+    except TaskError as exc:
+        raise TaskError(f"{source}: {exc}") from None
+    return LoadedTask(task=task, name=task.name or default_name, source=None)
+
+
+def load_task(path: Path) -> LoadedTask:
+    """Read, validate and name a task file (name defaults to the file stem)."""
+    path = Path(path)
+    data = load_mapping(path, "task")
+    loaded = task_from_mapping(data, str(path), default_name=path.stem)
+    return loaded.model_copy(update={"source": path.resolve()})
+
+
+def task_schema() -> dict[str, Any]:
+    """JSON schema of task files (for editor completion)."""
+    schema = Task.model_json_schema()
+    schema["title"] = "suturecli task"
+    return schema

@@ -1,0 +1,27 @@
+# The default task: one 18 mm throw across a horizontal wound with a 12.7 mm radius (1 inch) half-circle
+# needle, through a trocar 100 mm above and 80 mm in front of the stitch (robot base frame, metres).
+name: single-stitch
+description: One throw across a horizontal wound, 1 inch needle, trocar 100 mm above the tissue.
+robot: tm5-700-lnd
+trocar: [0.52, 0.0, 0.15]
+tissue:
+  normal: [0.0, 0.0, 1.0]
+  point: [0.6, 0.0, 0.05]
+needle:
+  radius: 0.0127        # m
+  arc_deg: 180          # half circle
+  grasp_deg: 140        # grasp 140 deg behind the tip
+  overshoot_deg: 15     # tip travel past the exit point
+stitches:
+  - entry: [0.6, 0.009, 0.05]
+    exit: [0.6, -0.009, 0.05]
+gains:
+  k1: 40.0              # 1/s, tool position
+  k2: 40.0              # 1/s, RCM
+damping:
+  sigma0: 1.0e-4        # m^2, damping at a singular pose (eq. 23)
+  p_s: 5.0e-6           # threshold on p = |det J| (eq. 22); ordinary poses here have p ~ 5e-5
+motion:
+  waypoints: 400
+  stitch_duration_s: 6.0
+  rate_hz: 1000
