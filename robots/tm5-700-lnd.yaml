@@ -18,3 +18,38 @@ tm:
   pvt_dt_unit: s              # "s" (TMflow >= 1.82) or "ms" (TMflow <= 1.80)
   min_segment_s: 0.025        # the official driver drops shorter PVT segments
   approach_speed_fraction: 0.1
+
+# EndoWrist disc servos: four Modbus drives (TCP gateway or one RTU bus), one unit id per disc, the
+# same register map on each. Assumed set-up; provenance and how to adapt it: robots/README.md "Servos".
+servo:
+  units: [1, 2, 3, 4]         # discs a4 (roll), a5 (pitch), a6 (blade 1), a7 (blade 2)
+  port: 502                   # Modbus TCP port when --servo HOST has none
+  baudrate: 115200            # Modbus RTU
+  timeout_s: 0.2
+  counts_per_rad: 2607.5945876176133   # 14-bit absolute encoder, 16384 counts/rev, disc direct drive
+  zero_counts: [0, 0, 0, 0]   # counts at disc angle 0 (written by servo-zero calibration)
+  disc_limit_rad: 3.0         # +-171.9 deg, inside the +-172 deg disc travel (REFERENCE.md section 2)
+  max_speed_rad_s: 6.0        # disc speed limit the drives are set to
+  grip_jaw_rad: -0.35         # jaw held 20 deg squeezed past closed: a firm needle grip (dVRK range -40..80 deg)
+  registers:
+    enable: 0                 # holding register, 1 = enabled
+    target: 1                 # holding 1-2, int32 counts, high word first
+    actual: 0                 # input 0-1, int32 counts, high word first
+    status: 2                 # input 2, bit field
+    fault_mask: 1             # bit 0 = fault
+
+# Joint-to-disc coupling of the LND 400006 (REFERENCE.md section 2, from the dVRK tool file):
+# a = joint_to_disc q with q = (roll, pitch, yaw, jaw) [rad], a = (a4, a5, a6, a7) [rad].
+# Joint 6 rolls the whole instrument, so the roll disc is held at zero.
+coupling:
+  joint_to_disc:
+    - [-0.63971, 0.0,     0.0,     0.0]
+    - [0.0,      0.98174, 0.0,     0.0]
+    - [0.0,      0.6696,  0.82115, -0.41061]
+    - [0.0,      0.6696,  0.82115, 0.41061]
+  disc_to_joint:
+    - [-1.5632, 0.0,     0.0,     0.0]
+    - [0.0,     1.0186,  0.0,     0.0]
+    - [0.0,     -0.8306, 0.6089,  0.6089]
+    - [0.0,     0.0,     -1.2177, 1.2177]
+  inverse_tolerance: 0.002

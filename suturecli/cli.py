@@ -7,6 +7,7 @@ from typing import Annotated
 import typer
 
 from . import __version__
+from .commands import batch as batch_cmd
 from .commands import plan as plan_cmd
 from .commands import task_tools
 
@@ -37,6 +38,7 @@ def main(
 app.command("plan")(plan_cmd.plan)
 app.command("check")(task_tools.check)
 app.command("schema")(task_tools.schema)
+app.command("batch")(batch_cmd.batch)
 
 
 def run() -> None:

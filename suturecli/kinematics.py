@@ -41,6 +41,7 @@ class Kinematics:
         self._f_P = ids["instrument_base"]
         self._f_tool = ids["shaft_end"]
         self._f_jaw = ids["jaw_tip"]
+        self._R_56 = robot.model.jointPlacements[6].rotation.copy()
 
     def pose(self, q: np.ndarray) -> ToolPose:
         """Forward kinematics of the tool points for joints q (8,) [rad]."""
@@ -59,6 +60,24 @@ class Kinematics:
             oMf[2].rotation.copy(),
             oMf[3].rotation.copy(),
         )
+
+    def shaft_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p_P, p_tool) by forward kinematics only (cheaper than point_jacobians)."""
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q)
+        return (
+            pin.updateFramePlacement(model, data, self._f_P).translation.copy(),
+            pin.updateFramePlacement(model, data, self._f_tool).translation.copy(),
+        )
+
+    def R_base_6prime(self) -> np.ndarray:
+        """R_0^6' of eq. 34: the joint-6 frame at q6 = 0, from the last forward kinematics in data."""
+        return self.data.oMi[5].rotation @ self._R_56
+
+    def jaw_tip(self, q: np.ndarray) -> np.ndarray:
+        """Jaw-tip position by forward kinematics."""
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self._f_jaw).translation.copy()
 
     def point_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(p_P, p_tool, J_P, J_tool): positions and 3x5 linear Jacobians over q1..q5 (eq. 3)."""

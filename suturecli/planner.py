@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from .arc import Arc, arc_angles, jaw_frames, plan_arc
 from .compensation import compensate_tip
@@ -22,9 +22,10 @@ from .rcm import solve_rcm_position
 from .robot import JOINT_NAMES, Robot, load_robot
 from .start import start_candidates
 from .task import LoadedTask, surface_point, unit_normal
-from .trajectory import grid_duration, sample_segment
+from .trajectory import grid_duration, sample_segment, time_law
 from .wrist import solve_wrist
 
+RCM_TOL_M = 1e-10  # residual of the per-waypoint RCM solve, 1e4 below the acceptance limit
 JawPath = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # u (N,) -> G (N,3), R_d (N,3,3)
 
 
@@ -73,16 +74,26 @@ def _stitch_path(arc: Arc, grasp_rad: float) -> JawPath:
     return path
 
 
-def _transfer_path(G0, R0, G1, R1, normal: np.ndarray, lift_m: float) -> JawPath:
-    """Cubic Bezier lifted along the tissue normal, with slerped orientation."""
-    h = lift_m / 0.75  # a Bezier with both inner points lifted by h rises 0.75 h mid-way
-    P = np.stack([G0, G0 + h * normal, G1 + h * normal, G1])
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([R0, R1])))
+def _transfer_path(arc_a: Arc, arc_b: Arc, grasp_rad: float, normal: np.ndarray, lift_m: float) -> JawPath:
+    """From the end of throw a to the start of throw b, clear of the tissue.
+
+    The needle's own rotation is unwound along the throws' arcs (theta runs back from the end of
+    a, and from the end of b to its entry, so the wrist retraces orientations the throws already
+    proved feasible), the position blends from arc a to arc b, and the jaw rises by
+    lift_m sin(pi u) along the tissue normal, lifting the needle out of the tissue. The needle is
+    assumed free of the tissue (pulled through and regrasped at the same grasp angle, not modelled).
+    """
+    path_a, path_b = _stitch_path(arc_a, grasp_rad), _stitch_path(arc_b, grasp_rad)
 
     def path(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        w = np.stack([(1 - u) ** 3, 3 * (1 - u) ** 2 * u, 3 * (1 - u) * u**2, u**3], axis=-1)
-        return w @ P, slerp(u).as_matrix()
+        Ga, Ra = path_a(1.0 - u)
+        Gb, Rb = path_b(1.0 - u)
+        w = time_law(u)[0]
+        G = (1.0 - w)[:, None] * Ga + w[:, None] * Gb + (lift_m * np.sin(np.pi * u))[:, None] * normal
+        rel = Rotation.from_matrix(np.swapaxes(Ra, 1, 2) @ Rb).as_rotvec()
+        R = Ra @ Rotation.from_rotvec(rel * w[:, None]).as_matrix()
+        return G, R
 
     return path
 
@@ -103,46 +114,58 @@ class WaypointSolver:
         self.model = kin.model
         self._warm = []
 
-    def _R_base_6prime(self) -> np.ndarray:
-        # Joint-6 frame at q6 = 0 (R_0^6' of eq. 34), from the FK already in kin.data.
-        return (self.kin.data.oMi[5] * self.model.jointPlacements[6]).rotation
-
     def reset(self) -> None:
         """Forget the warm starts (before a new start configuration)."""
-        self._warm: list[np.ndarray] = []
+        self._warm: list[list[np.ndarray]] = []
+
+    def _guess(self, k: int, fallback: np.ndarray) -> np.ndarray:
+        # Iteration k starts from iteration k of the previous waypoints, extrapolated quadratically:
+        # the arm joints move ~5 mrad per waypoint on a curved path, and a quadratic guess leaves a
+        # residual of ~1e-7 m that a single Newton step removes.
+        if k >= len(self._warm):
+            return fallback
+        h = self._warm[k]
+        if len(h) == 3:
+            return 3.0 * (h[2] - h[1]) + h[0]
+        return 2.0 * h[1] - h[0] if len(h) == 2 else h[0]
+
+    def _remember(self, k: int, q: np.ndarray) -> None:
+        if k >= len(self._warm):
+            self._warm.append([q])
+        else:
+            self._warm[k] = [*self._warm[k][-2:], q]
 
     def solve(self, q_prev: np.ndarray, G: np.ndarray, R_d: np.ndarray, where: str) -> tuple[np.ndarray, np.ndarray]:
         """Joints putting the jaw tip at G with orientation R_d, and the compensation errors."""
-        state = {"q": q_prev, "k": 0}
-        warm = self._warm
+        state = {"q": q_prev, "k": 0, "lam": 0.0}
+        kin, lo, hi = self.kin, self.lim.lower[5:], self.lim.upper[5:]
 
         def place(cmd: np.ndarray) -> np.ndarray:
-            # Iteration k starts from iteration k of the previous waypoint: a waypoint away, not a
-            # compensation step away, so one or two Newton steps suffice.
             k = state["k"]
-            start = warm[k] if k < len(warm) else state["q"]
-            q, step = solve_rcm_position(self.kin, start, cmd, self.trocar, self.sigma0, self.p_s)
-            R6p = self._R_base_6prime()  # FK of the converged q is in kin.data
-            w = solve_wrist(R6p, R_d, q[5:8], self.lim.lower[5:], self.lim.upper[5:], where)
-            q = q.copy()
+            try:
+                sol = solve_rcm_position(kin, self._guess(k, state["q"]), cmd, self.trocar, self.sigma0,
+                                         self.p_s, tol=RCM_TOL_M, max_iter=8, where=where)
+            except InfeasibleError:
+                # The extrapolated guess can overshoot where the path bends sharply in joint space;
+                # restart from the last solution, which is known to lie on the right branch.
+                sol = solve_rcm_position(kin, state["q"], cmd, self.trocar, self.sigma0, self.p_s,
+                                         tol=RCM_TOL_M, max_iter=200, where=where)
+            q = sol.q
+            w = solve_wrist(kin.R_base_6prime(), R_d, state["q"][5:8], lo, hi, where, check=False)
             q[5:8] = w.q
-            state["q"] = q
-            state["lam"] = step.state.lam
-            if k < len(warm):
-                warm[k] = q
-            else:
-                warm.append(q)
-            state["k"] = k + 1
+            state.update(q=q, lam=sol.lam, k=k + 1)
+            self._remember(k, q)
             return q
 
-        def jaw_tip(q: np.ndarray) -> np.ndarray:
-            return self.kin.pose(q).p_base_jaw
-
-        comp = compensate_tip(place, jaw_tip, G, self.tol, self.max_iter, where)
-        self._check(comp.q, state["lam"], where)
+        comp = compensate_tip(place, kin.jaw_tip, G, self.tol, self.max_iter, where)
+        self._check(comp.q, state["lam"], R_d, where)
         return comp.q, comp.errors
 
-    def _check(self, q: np.ndarray, lam: float, where: str) -> None:
+    def _check(self, q: np.ndarray, lam: float, R_d: np.ndarray, where: str) -> None:
+        # eq. 36 on the converged waypoint: the jaw orientation must match R_d.
+        R_err = float(np.linalg.norm(self.kin.pose(q).R_base_jaw - R_d))
+        if R_err > 1e-9:
+            raise InfeasibleError(f"{where}jaw orientation residual {R_err:.1e} (eq. 36) exceeds 1e-9")
         lo, hi = self.lim.lower, self.lim.upper
         for j in range(ARM_DOF):
             if q[j] < lo[j] or q[j] > hi[j]:
@@ -168,9 +191,8 @@ def _build_segments(loaded: LoadedTask, arcs: list[Arc], tip_in_jaw: np.ndarray)
     segs: list[Segment] = []
     for i, arc in enumerate(arcs):
         if i > 0:
-            prev = segs[-1].jaw_path(np.array([1.0]))
-            nxt = _stitch_path(arc, grasp)(np.array([0.0]))
-            path = _transfer_path(prev[0][0], prev[1][0], nxt[0][0], nxt[1][0], t_hat, task.motion.clearance_m)
+            lift = task.motion.clearance_m + arcs[i - 1].bite_depth + arc.bite_depth
+            path = _transfer_path(arcs[i - 1], arc, grasp, t_hat, lift)
             w = task.motion.transfer_waypoints
             segs.append(
                 Segment("transfer", f"transfer {i}-{i + 1}", i, task.motion.transfer_duration_s,

@@ -11,11 +11,13 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg.lapack import dgesv
 
 from .errors import InfeasibleError
 from .kinematics import ARM_DOF, Kinematics
 
 MAX_STEP_M = 0.004  # largest tool move per iteration of solve_rcm_position
+MAX_JOINT_STEP_RAD = 0.2  # largest joint move per iteration
 
 
 class RcmState(NamedTuple):
@@ -66,6 +68,22 @@ def dls_solve(J: np.ndarray, rhs: np.ndarray, sigma: float) -> np.ndarray:
     return J.T @ np.linalg.solve(J @ J.T + sigma * np.eye(J.shape[0]), rhs)
 
 
+def dls_step(J: np.ndarray, rhs: np.ndarray, sigma0: float, p_s: float) -> tuple[np.ndarray, float, float]:
+    """(J^+_sigma rhs, p, sigma) with one LU factorisation: p = |det J| from its pivots (eq. 21-23).
+
+    Same result as damping_factor + dls_solve, about three times cheaper (the hot path of the
+    planner and of the online controller).
+    """
+    lu, _, x, info = dgesv(J, rhs)
+    p = 0.0 if info > 0 else abs(float(lu.diagonal().prod()))
+    if p < p_s:
+        sigma = sigma0 * (1.0 - p / p_s)
+        if sigma > 0.0 or info > 0:
+            x = J.T @ np.linalg.solve(J @ J.T + sigma * np.eye(J.shape[0]), rhs)
+        return x, p, sigma
+    return x, p, 0.0
+
+
 def rcm_step(
     kin: Kinematics,
     q: np.ndarray,
@@ -79,10 +97,24 @@ def rcm_step(
 ) -> RcmStep:
     """qdot = J^+_sigma [v_d + k1 e_tool; k2 e_RCM] (eq. 7 with the feedforward of eq. 20)."""
     st = rcm_state(kin, q, p_tool_d, trocar)
-    p, sigma = damping_factor(st.J, sigma0, p_s)
     rhs = np.concatenate([v_tool_d + k1 * st.e_tool, k2 * st.e_rcm])
-    x = dls_solve(st.J, rhs, sigma)
+    x, p, sigma = dls_step(st.J, rhs, sigma0, p_s)
     return RcmStep(x[:ARM_DOF], float(x[ARM_DOF]), p, sigma, st)
+
+
+class RcmSolution(NamedTuple):
+    q: np.ndarray  # (8,) with q1..q5 solved, q6..q8 as given
+    lam: float  # trocar projection on the shaft at the solution
+    steps: int  # Newton steps taken
+
+
+def _shaft_residual(kin: Kinematics, q: np.ndarray, p_tool_d: np.ndarray, trocar: np.ndarray) -> tuple[float, float]:
+    """(max-norm residual of eq. 4-5, lambda) at q by forward kinematics only."""
+    p_P, p_tool = kin.shaft_points(q)
+    axis = p_tool - p_P
+    lam = float((trocar - p_P) @ axis / (axis @ axis))
+    e = np.concatenate([p_tool_d - p_tool, trocar - p_P - lam * axis])
+    return float(np.abs(e).max()), lam
 
 
 def solve_rcm_position(
@@ -94,30 +126,34 @@ def solve_rcm_position(
     p_s: float,
     tol: float = 1e-12,
     max_iter: int = 60,
-) -> tuple[np.ndarray, RcmStep]:
+    where: str = "",
+) -> RcmSolution:
     """Drive q1..q5 to P_tool = p_tool_d with the shaft through the trocar.
 
     Repeated eq. 7 steps with unit gain per step (k dt = 1: a damped Gauss-Newton iteration) from q0;
-    q6..q8 are returned unchanged. Raises InfeasibleError when it does not converge (out of reach).
+    q6..q8 are returned unchanged. The first step is taken unconditionally (callers pass a guess,
+    never a solution), and convergence is tested by forward kinematics only. On return kin.data
+    holds the forward kinematics of the solution. Raises InfeasibleError when it does not converge.
     """
     q = np.array(q0, dtype=float)
     err = math.inf
-    for _ in range(max_iter):
+    for steps in range(1, max_iter + 1):
         st = rcm_state(kin, q, p_tool_d, trocar)
-        err = max(float(np.abs(st.e_tool).max()), float(np.abs(st.e_rcm).max()))
-        if err < tol:
-            p, sigma = damping_factor(st.J, sigma0, p_s)
-            return q, RcmStep(np.zeros(ARM_DOF), 0.0, p, sigma, st)
         # Far from the solution the lever about the trocar makes the map strongly nonlinear: take
         # the tool error in steps of at most MAX_STEP_M so each linearisation stays valid.
         e_tool = st.e_tool
         n_tool = float(np.linalg.norm(e_tool))
         if n_tool > MAX_STEP_M:
             e_tool = e_tool * (MAX_STEP_M / n_tool)
-        p, sigma = damping_factor(st.J, sigma0, p_s)
-        x = dls_solve(st.J, np.concatenate([e_tool, st.e_rcm]), sigma)
-        q[:ARM_DOF] += x[:ARM_DOF]
+        dq = dls_step(st.J, np.concatenate([e_tool, st.e_rcm]), sigma0, p_s)[0][:ARM_DOF]
+        big = float(np.abs(dq).max())
+        if big > MAX_JOINT_STEP_RAD:  # near a singularity: stay on the branch we are on
+            dq *= MAX_JOINT_STEP_RAD / big
+        q[:ARM_DOF] += dq
+        err, lam = _shaft_residual(kin, q, p_tool_d, trocar)
+        if err < tol:
+            return RcmSolution(q, lam, steps)
     raise InfeasibleError(
-        f"shaft_end target {np.round(p_tool_d, 4).tolist()} m is out of reach with the shaft through the "
+        f"{where}shaft_end target {np.round(p_tool_d, 4).tolist()} m is out of reach with the shaft through the "
         f"trocar (residual {err:.2e} m after {max_iter} iterations)"
     )

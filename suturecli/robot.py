@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import TaskError
 from .resources import resolve_robot_file
@@ -44,6 +44,66 @@ class TmSection(_Section):
     approach_speed_fraction: Real = Field(default=0.1, gt=0.0, le=1.0)
 
 
+class ServoRegisters(_Section):
+    """Per-drive Modbus register map (0-based): the same on each of the four disc drives."""
+
+    enable: int = Field(default=0, ge=0, le=65535, description="holding register, 1 = enabled")
+    target: int = Field(default=1, ge=0, le=65534, description="holding registers, int32 counts, high word first")
+    actual: int = Field(default=0, ge=0, le=65534, description="input registers, int32 counts, high word first")
+    status: int = Field(default=2, ge=0, le=65535, description="input register, bit field")
+    fault_mask: int = Field(default=1, ge=1, le=0xFFFF, description="status bits that mean a fault")
+
+
+class ServoSection(_Section):
+    """The four EndoWrist disc servos (discs a4..a7 = roll, pitch, blade 1, blade 2), see robots/README.md."""
+
+    units: tuple[int, int, int, int] = Field(default=(1, 2, 3, 4), description="Modbus unit id per disc")
+    port: int = Field(default=502, ge=1, le=65535, description="Modbus TCP port when --servo HOST has none")
+    baudrate: int = Field(default=115200, gt=0, description="Modbus RTU serial speed [bit/s]")
+    timeout_s: Real = Field(default=0.2, gt=0.0, le=5.0)
+    counts_per_rad: Real = Field(gt=0.0, description="encoder counts per disc radian")
+    zero_counts: tuple[int, int, int, int] = Field(default=(0, 0, 0, 0), description="counts at disc angle 0")
+    disc_limit_rad: Real = Field(gt=0.0, le=3.2, description="disc travel +- [rad]")
+    max_speed_rad_s: Real = Field(gt=0.0, le=100.0, description="disc speed limit [rad/s]")
+    grip_jaw_rad: Real = Field(ge=-0.7, le=1.4, description="jaw angle held while suturing [rad]")
+    registers: ServoRegisters = ServoRegisters()
+
+    @model_validator(mode="after")
+    def _distinct_units(self) -> ServoSection:
+        if len(set(self.units)) != 4:
+            raise ValueError(f"units: the four discs need four distinct unit ids, got {list(self.units)}")
+        return self
+
+
+class CouplingSection(_Section):
+    """EndoWrist joint-to-disc coupling a = M q, q = (roll, pitch, yaw, jaw), a = (a4, a5, a6, a7)."""
+
+    joint_to_disc: list[list[Real]] = Field(description="4x4, rows a4..a7, columns roll, pitch, yaw, jaw")
+    disc_to_joint: list[list[Real]] | None = Field(default=None, description="4x4 inverse, checked if given")
+    inverse_tolerance: Real = Field(default=2e-3, gt=0.0, le=0.1, description="max |D M - I| entry")
+
+    @model_validator(mode="after")
+    def _check_matrices(self) -> CouplingSection:
+        M = self._square("joint_to_disc", self.joint_to_disc)
+        if abs(np.linalg.det(M)) < 1e-9:
+            raise ValueError("joint_to_disc: matrix is singular")
+        if self.disc_to_joint is not None:
+            D = self._square("disc_to_joint", self.disc_to_joint)
+            err = float(np.abs(D @ M - np.eye(4)).max())
+            if err > self.inverse_tolerance:
+                raise ValueError(
+                    f"disc_to_joint: not the inverse of joint_to_disc (largest |D M - I| entry {err:.3g} > "
+                    f"inverse_tolerance {self.inverse_tolerance:g})"
+                )
+        return self
+
+    @staticmethod
+    def _square(name: str, rows: list[list[float]]) -> np.ndarray:
+        if len(rows) != 4 or any(len(r) != 4 for r in rows):
+            raise ValueError(f"{name}: must be 4 rows of 4 numbers")
+        return np.array(rows, dtype=float)
+
+
 class RobotConfig(_Section):
     """Validated robot YAML."""
 
@@ -51,8 +111,8 @@ class RobotConfig(_Section):
     urdf: str
     tool: ToolSection = ToolSection()
     tm: TmSection = TmSection()
-    servo: dict[str, Any] | None = None
-    coupling: dict[str, Any] | None = None
+    servo: ServoSection | None = None
+    coupling: CouplingSection | None = None
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,7 @@ def start_candidates(
         if any(np.abs(q[:ARM_DOF] - other[:ARM_DOF]).max() < 1e-3 for _, other in found):
             continue
         found.append((_margin(q, lim.lower, lim.upper), q))
-        if len(found) >= 8:
+        if len(found) >= max_candidates:
             break
     found.sort(key=lambda mq: -mq[0])
     return [q for _, q in found[:max_candidates]]

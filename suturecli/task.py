@@ -13,6 +13,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .batch.sweep_model import Sweep
 from .errors import TaskError
 from .resources import DEFAULT_ROBOT
 from .validation import Real, Vec3, format_validation_error
@@ -144,6 +145,7 @@ class Task(_Section):
     acceptance: Acceptance = Acceptance()
     sim: Sim = Sim()
     run: Run = Run()
+    sweep: Sweep | None = Field(default=None, description="variants for `suture batch` (others ignore it)")
 
 
 class LoadedTask(BaseModel):

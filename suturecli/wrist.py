@@ -49,14 +49,15 @@ def wrist_candidates(M: np.ndarray) -> list[tuple[float, float, float]]:
     M[2,1] = -sin q7; M[2,0] = -cos q7 sin q8, M[2,2] = cos q7 cos q8;
     M[0,1] = -sin q6 cos q7, M[1,1] = cos q6 cos q7.
     """
-    s7 = -float(np.clip(M[2, 1], -1.0, 1.0))
+    m = M.tolist()
+    s7 = -min(1.0, max(-1.0, m[2][1]))
     out = []
     for q7 in (math.asin(s7), math.pi - math.asin(s7)):
         c7 = math.cos(q7)
         if abs(c7) < 1e-12:  # q7 = +-90 deg: the set is singular (outside the +-80 deg limits)
             continue
-        q8 = math.atan2(-M[2, 0] / c7, M[2, 2] / c7)
-        q6 = math.atan2(-M[0, 1] / c7, M[1, 1] / c7)
+        q8 = math.atan2(-m[2][0] / c7, m[2][2] / c7)
+        q6 = math.atan2(-m[0][1] / c7, m[1][1] / c7)
         out.append((q6, _wrap(q7), _wrap(q8)))
     return out
 
@@ -79,39 +80,42 @@ def solve_wrist(
     lower: np.ndarray,
     upper: np.ndarray,
     where: str = "",
+    check: bool = True,
 ) -> WristSolution:
     """q6..q8 with R_0^6' R_6'^8(q) = R_d (eq. 34), the solution nearest q_prev inside the limits.
 
-    Among the candidates (both branches, every turn of q6) keep those inside the limits, then those
-    with the minimal ||R_error||_F (eq. 36), then the one closest to the previous waypoint (no flips).
-    Raises InfeasibleError naming the joint, the angle needed and the limit.
+    Candidates are both branches and every turn of q6 (the paper's "eight solutions"); all are
+    exact, so the minimal ||R_error||_F of eq. 36 does not discriminate among them: keep those inside
+    the limits, then the one closest to the previous waypoint (no flips). The chosen solution's
+    residual is checked (a non-rotation R_d would show here). Raises InfeasibleError naming the
+    joint, the angle needed and the limit.
     """
     M = R_base_6p.T @ R_base_jaw_d
-    best: tuple[float, float, WristSolution] | None = None
+    lo, hi, prev = lower.tolist(), upper.tolist(), q_prev.tolist()
+    best: tuple[float, tuple[float, float, float]] | None = None
     rejected: list[tuple[str, float, float, float]] = []
     names = ("joint_6", "wrist_pitch", "wrist_yaw")
     for q6, q7, q8 in wrist_candidates(M):
-        q6n = _nearest_turn(q6, float(q_prev[0]), float(lower[0]), float(upper[0]))
+        q6n = _nearest_turn(q6, prev[0], lo[0], hi[0])
         cand = (q6 if q6n is None else q6n, q7, q8)
-        bad = [
-            (names[i], v, float(lower[i]), float(upper[i]))
-            for i, v in enumerate(cand)
-            if not (lower[i] <= v <= upper[i])
-        ]
+        bad = [(names[i], v, lo[i], hi[i]) for i, v in enumerate(cand) if not (lo[i] <= v <= hi[i])]
         if bad:
             rejected.extend(bad)
             continue
-        qv = np.array(cand)
-        res = float(np.linalg.norm(wrist_rotation(*cand) - M))
-        dist = float(np.abs(qv - q_prev).sum())
-        key = (round(res, 9), dist)
-        if best is None or key < best[:2]:
-            best = (key[0], key[1], WristSolution(qv, res))
+        dist = abs(cand[0] - prev[0]) + abs(cand[1] - prev[1]) + abs(cand[2] - prev[2])
+        if best is None or dist < best[0]:
+            best = (dist, cand)
     if best is None:
-        name, v, lo, hi = min(rejected, key=lambda r: max(r[2] - r[1], r[1] - r[3]))
-        over = max(lo - v, v - hi)
+        name, v, lo_, hi_ = min(rejected, key=lambda r: max(r[2] - r[1], r[1] - r[3]))
+        over = max(lo_ - v, v - hi_)
         raise InfeasibleError(
             f"{where}{name} needs {math.degrees(v):.1f} deg, beyond its limit "
-            f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg by {math.degrees(over):.1f} deg"
+            f"[{math.degrees(lo_):.1f}, {math.degrees(hi_):.1f}] deg by {math.degrees(over):.1f} deg"
         )
-    return best[2]
+    q = np.array(best[1])
+    if not check:
+        return WristSolution(q, math.nan)
+    residual = float(np.linalg.norm(wrist_rotation(*best[1]) - M))
+    if residual > 1e-9:
+        raise InfeasibleError(f"{where}wrist target is not a rotation (residual {residual:.1e})")
+    return WristSolution(q, residual)

@@ -1,20 +1,20 @@
 # The default task: one 18 mm throw across a horizontal wound with a 12.7 mm radius (1 inch) half-circle
-# needle, through a trocar 100 mm above and 80 mm in front of the stitch (robot base frame, metres).
+# needle, through a trocar 120 mm above and 100 mm in front of the stitch (robot base frame, metres).
 name: single-stitch
-description: One throw across a horizontal wound, 1 inch needle, trocar 100 mm above the tissue.
+description: One throw across a horizontal wound, 1 inch needle, trocar 120 mm above the tissue.
 robot: tm5-700-lnd
-trocar: [0.52, 0.0, 0.15]
+trocar: [0.55, 0.0, 0.17]
 tissue:
   normal: [0.0, 0.0, 1.0]
-  point: [0.6, 0.0, 0.05]
+  point: [0.65, 0.0, 0.05]
 needle:
   radius: 0.0127        # m
   arc_deg: 180          # half circle
   grasp_deg: 140        # grasp 140 deg behind the tip
   overshoot_deg: 15     # tip travel past the exit point
 stitches:
-  - entry: [0.6, 0.009, 0.05]
-    exit: [0.6, -0.009, 0.05]
+  - entry: [0.65, 0.009, 0.05]
+    exit: [0.65, -0.009, 0.05]
 gains:
   k1: 40.0              # 1/s, tool position
   k2: 40.0              # 1/s, RCM

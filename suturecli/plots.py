@@ -1,0 +1,189 @@
+"""PNG figures of a plan: 3D scene, errors over time, joints against limits, compensation (Fig. 13)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .metrics import ToolTrace
+from .planner import Plan
+from .robot import JOINT_NAMES
+from .task import surface_point, unit_normal
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _floor(v: np.ndarray) -> np.ndarray:
+    # log axes cannot show exact zeros
+    return np.maximum(v, 1e-15)
+
+
+def _segment_spans(ax, plan: Plan) -> None:
+    t0 = 0.0
+    for s in plan.segments:
+        if s.kind == "transfer":
+            ax.axvspan(t0, t0 + s.duration_s, color="0.9", zorder=0)
+        t0 += s.duration_s
+
+
+def figure_errors(plan: Plan, t: np.ndarray, tip_err: np.ndarray, rcm_err: np.ndarray, path: Path,
+                  title: str, limits: tuple[float, float] | None = None) -> None:
+    """Tip and RCM error over time on a log axis, with the acceptance limits (paper Fig. 21/22)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for ax, err, name, lim in zip(axes, (tip_err, rcm_err), ("needle-tip error", "RCM error"),
+                                  limits or (None, None)):
+        _segment_spans(ax, plan)
+        ax.semilogy(t, _floor(err), lw=1.0)
+        if lim is not None:
+            ax.axhline(lim, color="tab:red", ls="--", lw=1.0, label=f"limit {lim:.1e} m")
+            ax.legend(loc="upper right")
+        ax.set_ylabel(f"{name} [m]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[-1].set_xlabel("time [s] (grey: transfer between throws)")
+    axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_joints(plan: Plan, t: np.ndarray, q: np.ndarray, path: Path, q_ref: np.ndarray | None = None) -> None:
+    """Each joint angle against its position limits (optionally against a reference motion)."""
+    plt = _pyplot()
+    lim = plan.robot.limits
+    fig, axes = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
+    for j, ax in enumerate(axes.T.ravel()):
+        ax.plot(t, np.degrees(q[:, j]), lw=1.2, label="measured" if q_ref is not None else "planned")
+        if q_ref is not None:
+            ax.plot(t, np.degrees(q_ref[:, j]), lw=1.0, ls="--", label="planned")
+        for bound in (lim.lower[j], lim.upper[j]):
+            ax.axhline(np.degrees(bound), color="tab:red", lw=1.0)
+        span = np.degrees([q[:, j].min(), q[:, j].max()])
+        pad = max(10.0, 0.2 * (span[1] - span[0]))
+        lo = max(np.degrees(lim.lower[j]) - 5, span[0] - pad)
+        hi = min(np.degrees(lim.upper[j]) + 5, span[1] + pad)
+        ax.set_ylim(lo, hi)
+        ax.set_title(f"q{j + 1} {JOINT_NAMES[j]} (limits {np.degrees(lim.upper[j]):.0f} deg in red)",
+                     fontsize=9)
+        ax.set_ylabel("deg")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_compensation(plan: Plan, path: Path) -> None:
+    """Jaw-tip error after each compensation iteration, every waypoint (the paper's Fig. 13)."""
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    tol = plan.loaded.task.compensation.tol_m
+    all_err = [e for s in plan.segments for e in s.comp_errors]
+    kmax = max(len(e) for e in all_err)
+    for e in all_err[:: max(1, len(all_err) // 60)]:
+        ax1.semilogy(np.arange(1, len(e) + 1), _floor(e), color="tab:blue", alpha=0.25, lw=0.8)
+    worst = np.full(kmax, np.nan)
+    for k in range(kmax):
+        vals = [e[k] for e in all_err if len(e) > k]
+        worst[k] = max(vals)
+    ax1.semilogy(np.arange(1, kmax + 1), worst, "o-", color="tab:red", label="worst waypoint")
+    ax1.axhline(tol, color="k", ls="--", lw=1.0, label=f"tolerance {tol:.0e} m")
+    ax1.set_xlabel("iteration k (eq. 37-38)")
+    ax1.set_ylabel("|e_k| [m]")
+    ax1.set_title("Tip compensation per iteration")
+    ax1.legend()
+    ax1.grid(True, which="both", alpha=0.3)
+    t0, xs, final, iters = 0.0, [], [], []
+    for s in plan.segments:
+        n = len(s.comp_errors)
+        xs.extend(t0 + np.arange(n))
+        final.extend(e[-1] for e in s.comp_errors)
+        iters.extend(len(e) for e in s.comp_errors)
+        t0 += n
+    ax2.semilogy(xs, _floor(np.array(final)), ".", ms=2, label="final |e| per waypoint")
+    ax2.set_xlabel("waypoint (all segments in order)")
+    ax2.set_ylabel("final |e| [m]")
+    ax3 = ax2.twinx()
+    ax3.plot(xs, iters, color="tab:orange", lw=0.8, label="iterations")
+    ax3.set_ylabel("iterations")
+    ax2.set_title("Converged error and iterations along the path")
+    ax2.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _tissue_patch(plan: Plan, centre: np.ndarray, size: float):
+    t = unit_normal(plan.loaded.task)
+    o = surface_point(plan.loaded.task)
+    a = np.cross(t, [1.0, 0.0, 0.0])
+    if np.linalg.norm(a) < 0.1:
+        a = np.cross(t, [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(t, a)
+    c = centre - ((centre - o) @ t) * t
+    s = np.linspace(-size, size, 2)
+    A, B = np.meshgrid(s, s)
+    pts = c[:, None, None] + a[:, None, None] * A + b[:, None, None] * B
+    return pts[0], pts[1], pts[2]
+
+
+def figure_scene(plan: Plan, trace: ToolTrace, path: Path) -> None:
+    """3D view: tissue, trocar, shaft at several instants, needle path against the ideal arc."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(12, 5.5))
+    trocar = plan.trocar
+    for col, zoom in enumerate((False, True)):
+        ax = fig.add_subplot(1, 2, col + 1, projection="3d")
+        centre = np.mean([a.center for a in plan.arcs], axis=0)
+        size = 0.02 + max(np.ptp(trace.tip, axis=0)) if zoom else 0.09
+        X, Y, Z = _tissue_patch(plan, centre, size)
+        ax.plot_surface(X, Y, Z, color="#e8a0a0", alpha=0.35)
+        for arc in plan.arcs:
+            th = np.linspace(arc.theta_entry, arc.theta_end, 200)
+            ideal = arc.point(th)
+            ax.plot(*ideal.T, color="k", ls="--", lw=1.5)
+        ax.plot(*trace.tip.T, color="tab:blue", lw=1.2)
+        for k in np.linspace(0, len(trace.tip) - 1, 9).astype(int):
+            seg = np.stack([trace.p_P[k], trace.p_tool[k]]) if not zoom else np.stack(
+                [trocar + 0.4 * (trace.p_P[k] - trocar) / np.linalg.norm(trace.p_P[k] - trocar), trace.p_tool[k]])
+            ax.plot(*seg.T, color="0.45", lw=1.0)
+        ax.scatter(*trocar, color="tab:red", s=40, depthshade=False)
+        for st in plan.loaded.task.stitches:
+            ax.scatter(*np.asarray(st.entry), color="tab:green", s=25, depthshade=False)
+            ax.scatter(*np.asarray(st.exit), color="tab:purple", s=25, depthshade=False)
+        lo = (centre if zoom else (centre + trocar) / 2) - size
+        hi = (centre if zoom else (centre + trocar) / 2) + size
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.set_title("needle tip (blue) vs ideal arc (dashed)" if zoom else
+                     "shaft through the trocar (red), entry green, exit purple")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plan_figures(plan: Plan, trace: ToolTrace, tip_err: np.ndarray, folder: Path) -> list[Path]:
+    """Write every plan figure into folder; returns their paths."""
+    a = plan.loaded.task.acceptance
+    paths = [folder / n for n in ("scene.png", "errors.png", "joints.png", "compensation.png")]
+    figure_scene(plan, trace, paths[0])
+    figure_errors(plan, plan.t, tip_err, trace.rcm_error, paths[1], f"plan: {plan.loaded.name}",
+                  (a.tip_error_m, a.rcm_error_m))
+    figure_joints(plan, plan.t, plan.q, paths[2])
+    figure_compensation(plan, paths[3])
+    return paths
