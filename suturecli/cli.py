@@ -8,7 +8,10 @@ import typer
 
 from . import __version__
 from .commands import batch as batch_cmd
+from .commands import calibrate as calibrate_cmd
+from .commands import emulate as emulate_cmd
 from .commands import plan as plan_cmd
+from .commands import run as run_cmd
 from .commands import task_tools
 
 app = typer.Typer(
@@ -38,7 +41,10 @@ def main(
 app.command("plan")(plan_cmd.plan)
 app.command("check")(task_tools.check)
 app.command("schema")(task_tools.schema)
+app.command("run")(run_cmd.run)
+app.command("emulate")(emulate_cmd.emulate)
 app.command("batch")(batch_cmd.batch)
+app.add_typer(calibrate_cmd.app, name="calibrate")
 
 
 def run() -> None:

@@ -66,7 +66,7 @@ def evaluate_motion(
         "joint_limit_margin_joint": JOINT_NAMES[jm],
         "stitches": len(plan.loaded.task.stitches),
         "duration_s": float(t[-1] - t[0]),
-        "samples": int(len(t)),
+        "samples": len(t),
         "throws": [m._asdict() for m in throws],
     }
     return summary, trace, tip_err

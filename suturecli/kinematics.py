@@ -6,9 +6,8 @@ axis), P_tool = shaft_end (wrist-pitch axis), jaw tip. P and P_tool do not depen
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from typing_extensions import Self
 
 from .metrics import json_ready
 
@@ -50,7 +51,7 @@ class RowWriter:
         if not self._fh.closed:
             self._fh.close()
 
-    def __enter__(self) -> RowWriter:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

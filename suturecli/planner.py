@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .arc import Arc, arc_angles, jaw_frames, plan_arc
+from .arc import Arc, jaw_frames, plan_arc
 from .compensation import compensate_tip
 from .errors import InfeasibleError
 from .kinematics import ARM_DOF, Kinematics, needle_tip_offset
@@ -60,6 +60,7 @@ class Plan:
     tip_in_jaw: np.ndarray
     pipeline_time_s: float
     waypoint_count: int
+    timings: dict[str, float] = field(default_factory=dict)  # stage -> seconds
 
     @property
     def trocar(self) -> np.ndarray:
@@ -269,13 +270,14 @@ def plan_task(loaded: LoadedTask) -> Plan:
     tip_in_jaw = needle_tip_offset(task.needle.radius, math.radians(task.needle.grasp_deg))
     segs = _build_segments(loaded, arcs, tip_in_jaw)
     solver = WaypointSolver(kin, loaded)
-    G0, R0 = segs[0].jaw_path(np.array([0.0]))
+    G0, _ = segs[0].jaw_path(np.array([0.0]))
     candidates = start_candidates(kin, G0[0], solver.trocar)
     if not candidates:
         raise InfeasibleError(
             f"stitch 1, waypoint 0: no arm configuration puts the shaft through the trocar "
             f"{list(task.trocar)} and the wrist at {np.round(G0[0], 4).tolist()} m (out of reach)"
         )
+    t_start_found = time.perf_counter()
     failure: InfeasibleError | None = None
     for q0 in candidates:
         solver.reset()
@@ -287,11 +289,17 @@ def plan_task(loaded: LoadedTask) -> Plan:
             failure = failure or exc
     if failure is not None:
         raise failure
+    t_solved = time.perf_counter()
     t, q, qd, qdd, tip_d, seg_of = _sample(segs, task.motion.rate_hz, tip_in_jaw)
     _check_speed(segs, t, qd, seg_of, robot)
-    elapsed = time.perf_counter() - t_start
-    return Plan(loaded, robot, arcs, segs, t, q, qd, qdd, tip_d, seg_of, tip_in_jaw, elapsed,
-                sum(len(s.u) for s in segs))
+    t_end = time.perf_counter()
+    timings = {
+        "start_search_s": t_start_found - t_start,
+        "waypoints_s": t_solved - t_start_found,
+        "trajectory_s": t_end - t_solved,
+    }
+    return Plan(loaded, robot, arcs, segs, t, q, qd, qdd, tip_d, seg_of, tip_in_jaw, t_end - t_start,
+                sum(len(s.u) for s in segs), timings)
 
 
 def surface_height(loaded: LoadedTask, points: np.ndarray) -> np.ndarray:

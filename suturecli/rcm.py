@@ -11,10 +11,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
 from .errors import InfeasibleError
-from .kinematics import ARM_DOF, Kinematics
+from .kinematics import ARM_DOF, LWA, Kinematics
 
 MAX_STEP_M = 0.004  # largest tool move per iteration of solve_rcm_position
 MAX_JOINT_STEP_RAD = 0.2  # largest joint move per iteration
@@ -108,13 +109,57 @@ class RcmSolution(NamedTuple):
     steps: int  # Newton steps taken
 
 
-def _shaft_residual(kin: Kinematics, q: np.ndarray, p_tool_d: np.ndarray, trocar: np.ndarray) -> tuple[float, float]:
-    """(max-norm residual of eq. 4-5, lambda) at q by forward kinematics only."""
-    p_P, p_tool = kin.shaft_points(q)
-    axis = p_tool - p_P
-    lam = float((trocar - p_P) @ axis / (axis @ axis))
-    e = np.concatenate([p_tool_d - p_tool, trocar - p_P - lam * axis])
-    return float(np.abs(e).max()), lam
+class _Workspace:
+    """Preallocated buffers and frame ids for the hot loop of solve_rcm_position."""
+
+    def __init__(self, kin: Kinematics) -> None:
+        self.model, self.data = kin.model, kin.data
+        self.f_P, self.f_tool = kin.robot.frame_ids["instrument_base"], kin.robot.frame_ids["shaft_end"]
+        self.J = np.zeros((6, ARM_DOF + 1))
+        self.rhs = np.zeros(6)
+
+
+_WORKSPACES: dict[int, _Workspace] = {}
+
+
+def _workspace(kin: Kinematics) -> _Workspace:
+    ws = _WORKSPACES.get(id(kin.data))
+    if ws is None or ws.data is not kin.data:
+        ws = _WORKSPACES[id(kin.data)] = _Workspace(kin)
+    return ws
+
+
+def _shaft_residual(ws: _Workspace, q: np.ndarray, d: list[float], c: list[float]) -> tuple[float, float]:
+    """(max-norm residual of eq. 4-5, lambda) at q by forward kinematics only (scalar maths: 3-vectors
+    are cheaper as Python floats than as numpy arrays)."""
+    pin.forwardKinematics(ws.model, ws.data, q)
+    P = pin.updateFramePlacement(ws.model, ws.data, ws.f_P).translation.tolist()
+    T = pin.updateFramePlacement(ws.model, ws.data, ws.f_tool).translation.tolist()
+    a = [T[0] - P[0], T[1] - P[1], T[2] - P[2]]
+    w = [c[0] - P[0], c[1] - P[1], c[2] - P[2]]
+    lam = (w[0] * a[0] + w[1] * a[1] + w[2] * a[2]) / (a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    err = max(abs(d[i] - T[i]) for i in range(3))
+    err = max(err, max(abs(w[i] - lam * a[i]) for i in range(3)))
+    return err, lam
+
+
+def _newton_system(ws: _Workspace, q: np.ndarray, d: np.ndarray, c: np.ndarray) -> float:
+    """Fill ws.J (eq. 6, full rank) and ws.rhs = [e_tool; e_RCM] (eq. 4-5) at q; returns lambda."""
+    model, data, J, rhs = ws.model, ws.data, ws.J, ws.rhs
+    pin.computeJointJacobians(model, data, q)
+    P = pin.updateFramePlacement(model, data, ws.f_P).translation
+    T = pin.updateFramePlacement(model, data, ws.f_tool).translation
+    J_P = pin.getFrameJacobian(model, data, ws.f_P, LWA)[:3, :ARM_DOF]
+    J_T = pin.getFrameJacobian(model, data, ws.f_tool, LWA)[:3, :ARM_DOF]
+    axis = T - P
+    lam = float((c - P) @ axis) / float(axis @ axis)
+    J[:3, :ARM_DOF] = J_T
+    J[3:, :ARM_DOF] = J_P
+    J[3:, :ARM_DOF] += lam * (J_T - J_P)
+    J[3:, ARM_DOF] = axis
+    rhs[:3] = d - T
+    rhs[3:] = c - P - lam * axis
+    return lam
 
 
 def solve_rcm_position(
@@ -130,27 +175,30 @@ def solve_rcm_position(
 ) -> RcmSolution:
     """Drive q1..q5 to P_tool = p_tool_d with the shaft through the trocar.
 
-    Repeated eq. 7 steps with unit gain per step (k dt = 1: a damped Gauss-Newton iteration) from q0;
-    q6..q8 are returned unchanged. The first step is taken unconditionally (callers pass a guess,
-    never a solution), and convergence is tested by forward kinematics only. On return kin.data
-    holds the forward kinematics of the solution. Raises InfeasibleError when it does not converge.
+    Repeated eq. 7 steps with unit gain per step (k dt = 1: a damped Gauss-Newton iteration, the
+    same J and J^+_sigma as rcm_step) from q0; q6..q8 are returned unchanged. The first step is
+    taken unconditionally (callers pass a guess, never a solution), and convergence is tested by
+    forward kinematics only. On return kin.data holds the forward kinematics of the solution.
+    Raises InfeasibleError when it does not converge.
     """
+    ws = _workspace(kin)
     q = np.array(q0, dtype=float)
+    d_list, c_list = p_tool_d.tolist(), trocar.tolist()
     err = math.inf
     for steps in range(1, max_iter + 1):
-        st = rcm_state(kin, q, p_tool_d, trocar)
+        _newton_system(ws, q, p_tool_d, trocar)
+        rhs = ws.rhs
         # Far from the solution the lever about the trocar makes the map strongly nonlinear: take
         # the tool error in steps of at most MAX_STEP_M so each linearisation stays valid.
-        e_tool = st.e_tool
-        n_tool = float(np.linalg.norm(e_tool))
+        n_tool = math.sqrt(float(rhs[:3] @ rhs[:3]))
         if n_tool > MAX_STEP_M:
-            e_tool = e_tool * (MAX_STEP_M / n_tool)
-        dq = dls_step(st.J, np.concatenate([e_tool, st.e_rcm]), sigma0, p_s)[0][:ARM_DOF]
+            rhs[:3] *= MAX_STEP_M / n_tool
+        dq = dls_step(ws.J, rhs, sigma0, p_s)[0][:ARM_DOF]
         big = float(np.abs(dq).max())
         if big > MAX_JOINT_STEP_RAD:  # near a singularity: stay on the branch we are on
             dq *= MAX_JOINT_STEP_RAD / big
         q[:ARM_DOF] += dq
-        err, lam = _shaft_residual(kin, q, p_tool_d, trocar)
+        err, lam = _shaft_residual(ws, q, d_list, c_list)
         if err < tol:
             return RcmSolution(q, lam, steps)
     raise InfeasibleError(

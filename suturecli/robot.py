@@ -202,7 +202,7 @@ def _load_cached(path: Path, mtime_ns: int) -> Robot:
     text = render_urdf(urdf_path, config.tool)
     try:
         model = pin.buildModelFromXML(text)
-    except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError on bad URDF
+    except (RuntimeError, ValueError, OSError) as exc:  # what Pinocchio's URDF parser raises
         raise TaskError(f"{urdf_path}: Pinocchio cannot build the model ({exc})") from None
     frame_ids = _check_structure(model, urdf_path)
     data = model.createData()

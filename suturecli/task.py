@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .batch.sweep_model import Sweep
 from .errors import TaskError
@@ -87,30 +87,63 @@ class Acceptance(_Section):
     min_insertion_m: Real = Field(default=0.03, ge=0.0, description="wrist-pitch axis past the trocar")
 
 
-class Plant(_Section):
-    """Deliberate plant/model mismatch for `suture sim`."""
+JOINT_COUNT = 8
 
-    mass_scale: Real = Field(default=1.0, gt=0.0, le=10.0)
-    joint_damping: Real = Field(default=0.0, ge=0.0, le=100.0, description="[N m s/rad]")
+
+def _per_joint(value: float | list[float], positive: bool) -> float | list[float]:
+    """A scalar for every joint or one value per joint q1..q8 (sim gains and offsets)."""
+    values = value if isinstance(value, list) else [value]
+    if isinstance(value, list) and len(value) != JOINT_COUNT:
+        raise ValueError(f"expected one number or {JOINT_COUNT} (q1..q8), got {len(value)}")
+    for i, v in enumerate(values):
+        if positive and not v > 0.0:
+            where = f"element {i}: " if isinstance(value, list) else ""
+            raise ValueError(f"{where}must be > 0 for a stable closed loop, got {v:g}")
+    return value
+
+
+class Plant(_Section):
+    """Deliberate plant/model mismatch for `suture sim` (the controller keeps the nominal model)."""
+
+    mass_scale: Real = Field(default=1.0, gt=0.0, le=10.0, description="simulated masses and inertias x this")
+    joint_damping: Real = Field(default=0.0, ge=0.0, le=100.0, description="viscous damping per joint [N m s/rad]")
     sensor_noise: Real = Field(default=0.0, ge=0.0, le=0.1, description="joint angle noise SD [rad]")
-    seed: int = Field(default=0, ge=0)
-    payload_kg: Real = Field(default=0.0, ge=0.0, le=6.0, description="extra mass at the jaw tip")
-    friction_nm: Real = Field(default=0.0, ge=0.0, le=10.0, description="Coulomb friction per joint")
+    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
+    payload_kg: Real = Field(default=0.0, ge=0.0, le=6.0, description="extra point mass at the jaw tip [kg]")
+    friction_nm: Real = Field(default=0.0, ge=0.0, le=10.0, description="Coulomb friction per joint [N m]")
+    start_offset_rad: Real | list[Real] = Field(
+        default=0.0, description="plant start minus the plan's start [rad], scalar or 8"
+    )
+
+    @field_validator("start_offset_rad")
+    @classmethod
+    def _offset(cls, v: float | list[float]) -> float | list[float]:
+        return _per_joint(v, positive=False)
 
 
 class SimAcceptance(_Section):
+    """Limits a simulated run must meet for exit 0 (over the motion and settle, after the lead-in)."""
+
     tip_error_m: Real = Field(default=5e-5, gt=0.0)
     rcm_error_m: Real = Field(default=5e-5, gt=0.0)
 
 
 class Sim(_Section):
-    rate_hz: Real = Field(default=1000.0, ge=100.0, le=20_000.0)
+    """`suture sim`: PyBullet plant, computed torque (eq. 12-18) and the outer loop (DESIGN.md)."""
+
+    rate_hz: Real = Field(default=1000.0, ge=100.0, le=20_000.0, description="control and physics rate [Hz]")
     control: Literal["task", "joint"] = "task"
     kp: Real | list[Real] = Field(default=900.0, description="computed-torque Kp [1/s^2], scalar or 8")
     kd: Real | list[Real] = Field(default=60.0, description="computed-torque Kd [1/s], scalar or 8")
+    lead_in_s: Real = Field(default=0.2, ge=0.0, le=60.0, description="hold at the start pose before t = 0")
     settle_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold time after the motion")
     plant: Plant = Plant()
     acceptance: SimAcceptance = SimAcceptance()
+
+    @field_validator("kp", "kd")
+    @classmethod
+    def _gains(cls, v: float | list[float]) -> float | list[float]:
+        return _per_joint(v, positive=True)
 
 
 class RunLimits(_Section):

@@ -11,7 +11,7 @@ from pydantic import BeforeValidator, ValidationError
 def _real(value: Any) -> float:
     # pydantic's lax float accepts "1.5" and True; a task file should not.
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"expected a number, got {type(value).__name__} {value!r}")
+        raise ValueError(f"expected a number, got {type(value).__name__} {value!r}")  # noqa: TRY004 (pydantic wants ValueError)
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"expected a finite number, got {value}")
@@ -20,7 +20,7 @@ def _real(value: Any) -> float:
 
 def _vec3(value: Any) -> tuple[float, float, float]:
     if not isinstance(value, (list, tuple)):
-        raise ValueError(f"expected a list [x, y, z] of 3 numbers, got {type(value).__name__}")
+        raise ValueError(f"expected a list [x, y, z] of 3 numbers, got {type(value).__name__}")  # noqa: TRY004
     if len(value) != 3:
         raise ValueError(f"expected 3 numbers [x, y, z], got {len(value)}")
     out = []
@@ -51,8 +51,7 @@ def format_validation_error(exc: ValidationError) -> str:
     errors = exc.errors(include_url=False)
     first = errors[0]
     msg = first["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, ") :]
+    msg = msg.removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         msg = "unknown key (not allowed here)"
     elif first["type"] == "missing":

@@ -1,0 +1,5 @@
+"""`python -m suturecli` runs the CLI."""
+
+from .cli import run
+
+run()
