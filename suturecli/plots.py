@@ -138,40 +138,72 @@ def _tissue_patch(plan: Plan, centre: np.ndarray, size: float):
     return pts[0], pts[1], pts[2]
 
 
-def figure_scene(plan: Plan, trace: ToolTrace, path: Path) -> None:
-    """3D view: tissue, trocar, shaft at several instants, needle path against the ideal arc."""
+def _needle_snapshots(plan: Plan, q: np.ndarray, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(needle points, jaw polyline) at `count` instants, by forward kinematics."""
+    from .kinematics import Kinematics, needle_points_in_jaw
+
+    kin = Kinematics(plan.robot)
+    needle = plan.loaded.task.needle
+    body = needle_points_in_jaw(needle.radius, np.radians(needle.arc_deg), np.radians(needle.grasp_deg))
+    out = []
+    for k in np.linspace(0, len(q) - 1, count).astype(int):
+        pose = kin.pose(q[k])
+        pitch_to_yaw = pose.p_base_tool + 0.0091 * (pose.p_base_jaw - pose.p_base_tool) / max(
+            1e-9, np.linalg.norm(pose.p_base_jaw - pose.p_base_tool))
+        out.append((pose.p_base_jaw + body @ pose.R_base_jaw.T,
+                    np.stack([pose.p_base_tool, pitch_to_yaw, pose.p_base_jaw])))
+    return out
+
+
+def figure_scene(plan: Plan, trace: ToolTrace, path: Path, q: np.ndarray | None = None) -> None:
+    """3D view: tissue, trocar, shaft at several instants (left); needle, jaw and tip path against the
+    ideal arc (right)."""
     plt = _pyplot()
-    fig = plt.figure(figsize=(12, 5.5))
+    q = plan.q if q is None else q
+    fig = plt.figure(figsize=(13, 6))
     trocar = plan.trocar
-    for col, zoom in enumerate((False, True)):
-        ax = fig.add_subplot(1, 2, col + 1, projection="3d")
-        centre = np.mean([a.center for a in plan.arcs], axis=0)
-        size = 0.02 + max(np.ptp(trace.tip, axis=0)) if zoom else 0.09
-        X, Y, Z = _tissue_patch(plan, centre, size)
-        ax.plot_surface(X, Y, Z, color="#e8a0a0", alpha=0.35)
-        for arc in plan.arcs:
-            th = np.linspace(arc.theta_entry, arc.theta_end, 200)
-            ideal = arc.point(th)
-            ax.plot(*ideal.T, color="k", ls="--", lw=1.5)
-        ax.plot(*trace.tip.T, color="tab:blue", lw=1.2)
-        for k in np.linspace(0, len(trace.tip) - 1, 9).astype(int):
-            seg = np.stack([trace.p_P[k], trace.p_tool[k]]) if not zoom else np.stack(
-                [trocar + 0.4 * (trace.p_P[k] - trocar) / np.linalg.norm(trace.p_P[k] - trocar), trace.p_tool[k]])
-            ax.plot(*seg.T, color="0.45", lw=1.0)
-        ax.scatter(*trocar, color="tab:red", s=40, depthshade=False)
-        for st in plan.loaded.task.stitches:
-            ax.scatter(*np.asarray(st.entry), color="tab:green", s=25, depthshade=False)
-            ax.scatter(*np.asarray(st.exit), color="tab:purple", s=25, depthshade=False)
-        lo = (centre if zoom else (centre + trocar) / 2) - size
-        hi = (centre if zoom else (centre + trocar) / 2) + size
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
-        ax.set_title("needle tip (blue) vs ideal arc (dashed)" if zoom else
-                     "shaft through the trocar (red), entry green, exit purple")
+    centre = np.mean([a.center for a in plan.arcs], axis=0)
+    stitches = plan.loaded.task.stitches
+    # left: the whole set-up
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    size = 0.6 * float(np.linalg.norm(trace.p_P[0] - centre))
+    mid = 0.5 * (centre + trace.p_P[0])
+    X, Y, Z = _tissue_patch(plan, centre, 0.08)
+    ax.plot_surface(X, Y, Z, color="#e8a0a0", alpha=0.3)
+    for k in np.linspace(0, len(trace.tip) - 1, 9).astype(int):
+        ax.plot(*np.stack([trace.p_P[k], trace.p_tool[k]]).T, color="0.45", lw=1.0)
+    ax.plot(*trace.tip.T, color="tab:blue", lw=1.0)
+    ax.scatter(*trocar, color="tab:red", s=40, depthshade=False, label="trocar")
+    ax.set_xlim(mid[0] - size, mid[0] + size)
+    ax.set_ylim(mid[1] - size, mid[1] + size)
+    ax.set_zlim(mid[2] - size, mid[2] + size)
+    ax.set_title("shaft through the trocar (red) at 9 instants")
+    # right: the needle at work
+    ax = fig.add_subplot(1, 2, 2, projection="3d")
+    r = plan.loaded.task.needle.radius
+    span = max(1.6 * r, 0.6 * float(np.max(np.ptp(trace.tip, axis=0))))
+    centre = 0.5 * (trace.tip.min(axis=0) + trace.tip.max(axis=0)) + 0.8 * r * unit_normal(plan.loaded.task)
+    X, Y, Z = _tissue_patch(plan, centre, span)
+    ax.plot_surface(X, Y, Z, color="#e8a0a0", alpha=0.18)
+    for needle_pts, jaw in _needle_snapshots(plan, q, 7 * len(stitches)):
+        ax.plot(*needle_pts.T, color="tab:orange", lw=1.0, alpha=0.7, axlim_clip=True)
+        ax.plot(*jaw.T, color="0.2", lw=2.0, axlim_clip=True)
+    for arc in plan.arcs:
+        ax.plot(*arc.point(np.linspace(arc.theta_entry, arc.theta_end, 200)).T, color="k", ls="--", lw=1.5,
+                zorder=5, axlim_clip=True)
+    ax.plot(*trace.tip.T, color="tab:blue", lw=1.4, zorder=6, axlim_clip=True)
+    for st in stitches:
+        ax.scatter(*np.asarray(st.entry), color="tab:green", s=30, depthshade=False, zorder=7)
+        ax.scatter(*np.asarray(st.exit), color="tab:purple", s=30, depthshade=False, zorder=7)
+    ax.set_xlim(centre[0] - span, centre[0] + span)
+    ax.set_ylim(centre[1] - span, centre[1] + span)
+    ax.set_zlim(centre[2] - span, centre[2] + span)
+    ax.set_title("tip path (blue) vs ideal arc (dashed); needle (orange), jaw (black)\n"
+                 "entry green, exit purple", fontsize=10)
+    for a in fig.axes:
+        a.set_xlabel("x [m]")
+        a.set_ylabel("y [m]")
+        a.set_zlabel("z [m]")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
