@@ -15,17 +15,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .arc import Arc, jaw_frames, plan_arc
-from .compensation import compensate_tip
 from .errors import InfeasibleError
-from .kinematics import ARM_DOF, Kinematics, needle_tip_offset
-from .rcm import solve_rcm_position
+from .kinematics import Kinematics, needle_tip_offset
 from .robot import JOINT_NAMES, Robot, load_robot
 from .start import start_candidates
 from .task import LoadedTask, surface_point, unit_normal
 from .trajectory import grid_duration, sample_segment, time_law
-from .wrist import solve_wrist
+from .waypoints import SegmentSolver
 
-RCM_TOL_M = 1e-10  # residual of the per-waypoint RCM solve, 1e4 below the acceptance limit
 JawPath = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # u (N,) -> G (N,3), R_d (N,3,3)
 
 
@@ -99,91 +96,6 @@ def _transfer_path(arc_a: Arc, arc_b: Arc, grasp_rad: float, normal: np.ndarray,
     return path
 
 
-class WaypointSolver:
-    """Steps 3-5 for one waypoint: RCM position + wrist, inside the compensation loop."""
-
-    def __init__(self, kin: Kinematics, loaded: LoadedTask) -> None:
-        task = loaded.task
-        self.kin = kin
-        self.trocar = np.asarray(task.trocar, dtype=float)
-        self.sigma0 = task.damping.sigma0
-        self.p_s = task.damping.p_s
-        self.tol = task.compensation.tol_m
-        self.max_iter = task.compensation.max_iterations
-        self.min_insertion = task.acceptance.min_insertion_m
-        self.lim = kin.robot.limits
-        self.model = kin.model
-        self._warm = []
-
-    def reset(self) -> None:
-        """Forget the warm starts (before a new start configuration)."""
-        self._warm: list[list[np.ndarray]] = []
-
-    def _guess(self, k: int, fallback: np.ndarray) -> np.ndarray:
-        # Iteration k starts from iteration k of the previous waypoints, extrapolated quadratically:
-        # the arm joints move ~5 mrad per waypoint on a curved path, and a quadratic guess leaves a
-        # residual of ~1e-7 m that a single Newton step removes.
-        if k >= len(self._warm):
-            return fallback
-        h = self._warm[k]
-        if len(h) == 3:
-            return 3.0 * (h[2] - h[1]) + h[0]
-        return 2.0 * h[1] - h[0] if len(h) == 2 else h[0]
-
-    def _remember(self, k: int, q: np.ndarray) -> None:
-        if k >= len(self._warm):
-            self._warm.append([q])
-        else:
-            self._warm[k] = [*self._warm[k][-2:], q]
-
-    def solve(self, q_prev: np.ndarray, G: np.ndarray, R_d: np.ndarray, where: str) -> tuple[np.ndarray, np.ndarray]:
-        """Joints putting the jaw tip at G with orientation R_d, and the compensation errors."""
-        state = {"q": q_prev, "k": 0, "lam": 0.0}
-        kin, lo, hi = self.kin, self.lim.lower[5:], self.lim.upper[5:]
-
-        def place(cmd: np.ndarray) -> np.ndarray:
-            k = state["k"]
-            try:
-                sol = solve_rcm_position(kin, self._guess(k, state["q"]), cmd, self.trocar, self.sigma0,
-                                         self.p_s, tol=RCM_TOL_M, max_iter=8, where=where)
-            except InfeasibleError:
-                # The extrapolated guess can overshoot where the path bends sharply in joint space;
-                # restart from the last solution, which is known to lie on the right branch.
-                sol = solve_rcm_position(kin, state["q"], cmd, self.trocar, self.sigma0, self.p_s,
-                                         tol=RCM_TOL_M, max_iter=200, where=where)
-            q = sol.q
-            w = solve_wrist(kin.R_base_6prime(), R_d, state["q"][5:8], lo, hi, where, check=False)
-            q[5:8] = w.q
-            state.update(q=q, lam=sol.lam, k=k + 1)
-            self._remember(k, q)
-            return q
-
-        comp = compensate_tip(place, kin.jaw_tip, G, self.tol, self.max_iter, where)
-        self._check(comp.q, state["lam"], R_d, where)
-        return comp.q, comp.errors
-
-    def _check(self, q: np.ndarray, lam: float, R_d: np.ndarray, where: str) -> None:
-        # eq. 36 on the converged waypoint: the jaw orientation must match R_d.
-        R_err = float(np.linalg.norm(self.kin.pose(q).R_base_jaw - R_d))
-        if R_err > 1e-9:
-            raise InfeasibleError(f"{where}jaw orientation residual {R_err:.1e} (eq. 36) exceeds 1e-9")
-        lo, hi = self.lim.lower, self.lim.upper
-        for j in range(ARM_DOF):
-            if q[j] < lo[j] or q[j] > hi[j]:
-                over = max(lo[j] - q[j], q[j] - hi[j])
-                raise InfeasibleError(
-                    f"{where}{JOINT_NAMES[j]} needs {math.degrees(q[j]):.1f} deg, beyond its limit "
-                    f"+-{math.degrees(hi[j]):.0f} deg by {math.degrees(over):.1f} deg"
-                )
-        shaft = self.kin.robot.shaft_length_m
-        insertion = (1.0 - lam) * shaft
-        if lam <= 0.0 or insertion < self.min_insertion:
-            raise InfeasibleError(
-                f"{where}the wrist-pitch axis is only {insertion * 1e3:.1f} mm past the trocar; "
-                f"acceptance.min_insertion_m needs {self.min_insertion * 1e3:.1f} mm (move the trocar or the stitch)"
-            )
-
-
 def _build_segments(loaded: LoadedTask, arcs: list[Arc], tip_in_jaw: np.ndarray) -> list[Segment]:
     task = loaded.task
     grasp = math.radians(task.needle.grasp_deg)
@@ -206,18 +118,12 @@ def _build_segments(loaded: LoadedTask, arcs: list[Arc], tip_in_jaw: np.ndarray)
     return segs
 
 
-def _solve_segments(solver: WaypointSolver, segs: list[Segment], q0: np.ndarray) -> None:
+def _solve_segments(solver: SegmentSolver, segs: list[Segment], q0: np.ndarray) -> None:
     q_prev = q0
     for seg in segs:
         G, R = seg.jaw_path(seg.u)
-        qs = np.empty((len(seg.u), 8))
-        seg.comp_errors = []
-        for k in range(len(seg.u)):
-            where = f"{seg.label}, waypoint {k}/{len(seg.u) - 1}: "
-            q_prev, errs = solver.solve(q_prev, G[k], R[k], where)
-            qs[k] = q_prev
-            seg.comp_errors.append(errs)
-        seg.q = qs
+        seg.q, seg.comp_errors = solver.solve(G, R, q_prev, seg.label)
+        q_prev = seg.q[-1]
 
 
 def _sample(plan_segs: list[Segment], rate_hz: float, tip_in_jaw: np.ndarray):
@@ -269,7 +175,7 @@ def plan_task(loaded: LoadedTask) -> Plan:
             for s in task.stitches]
     tip_in_jaw = needle_tip_offset(task.needle.radius, math.radians(task.needle.grasp_deg))
     segs = _build_segments(loaded, arcs, tip_in_jaw)
-    solver = WaypointSolver(kin, loaded)
+    solver = SegmentSolver(kin, loaded)
     G0, _ = segs[0].jaw_path(np.array([0.0]))
     candidates = start_candidates(kin, G0[0], solver.trocar)
     if not candidates:
@@ -280,7 +186,6 @@ def plan_task(loaded: LoadedTask) -> Plan:
     t_start_found = time.perf_counter()
     failure: InfeasibleError | None = None
     for q0 in candidates:
-        solver.reset()
         try:
             _solve_segments(solver, segs, q0)
             failure = None

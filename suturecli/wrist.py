@@ -119,3 +119,39 @@ def solve_wrist(
     if residual > 1e-9:
         raise InfeasibleError(f"{where}wrist target is not a rotation (residual {residual:.1e})")
     return WristSolution(q, residual)
+
+
+def solve_wrist_many(
+    R_base_6p: np.ndarray, R_base_jaw_d: np.ndarray, q_prev: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """solve_wrist for M waypoints at once: (q (M, 3), ok (M,) bool) with the same candidates and choice.
+
+    Rows with ok False have no solution inside the limits; call solve_wrist on them for the message.
+    """
+    M = np.swapaxes(R_base_6p, 1, 2) @ R_base_jaw_d
+    s7 = -np.clip(M[:, 2, 1], -1.0, 1.0)
+    q7a = np.arcsin(s7)  # branch with cos q7 >= 0
+    branches = [
+        (np.arctan2(-M[:, 0, 1], M[:, 1, 1]), q7a, np.arctan2(-M[:, 2, 0], M[:, 2, 2])),
+        (np.arctan2(M[:, 0, 1], -M[:, 1, 1]), (np.pi - q7a + np.pi) % TWO_PI - np.pi,
+         np.arctan2(M[:, 2, 0], -M[:, 2, 2])),
+    ]
+    lo6, hi6 = float(lower[0]), float(upper[0])
+    best_q = np.full((len(M), 3), np.nan)
+    best_d = np.full(len(M), np.inf)
+    for q6, q7, q8 in branches:
+        k0 = np.round((q_prev[:, 0] - q6) / TWO_PI)
+        pick = np.full(len(M), np.nan)
+        for dk in (-1.0, 0.0, 1.0):
+            v = q6 + (k0 + dk) * TWO_PI
+            inside = (v >= lo6) & (v <= hi6)
+            better = inside & (np.isnan(pick) | (np.abs(v - q_prev[:, 0]) < np.abs(pick - q_prev[:, 0])))
+            pick = np.where(better, v, pick)
+        q6c = np.where(np.isnan(pick), q6, pick)
+        cand = np.stack([q6c, q7, q8], axis=1)
+        ok = np.all((cand >= lower) & (cand <= upper), axis=1)
+        dist = np.abs(cand - q_prev).sum(axis=1)
+        take = ok & (dist < best_d)
+        best_q[take] = cand[take]
+        best_d[take] = dist[take]
+    return best_q, np.isfinite(best_d)
