@@ -66,3 +66,25 @@ def test_both_branches_are_exact_solutions():
     for c in cands:
         np.testing.assert_allclose(wrist_rotation(*c), M, atol=1e-12)
     assert sorted(abs(c[1]) > math.pi / 2 for c in cands) == [False, True]
+
+
+def test_batch_solver_matches_the_scalar_solver():
+    """solve_wrist_many gives the scalar solver's choice for every row, and flags rows out of reach."""
+    from suturecli.wrist import solve_wrist_many
+
+    rng = np.random.default_rng(23)
+    n = 300
+    q = np.column_stack([rng.uniform(-4.5, 4.5, n), rng.uniform(-1.6, 1.6, n), rng.uniform(-1.6, 1.6, n)])
+    R6p = Rotation.random(n, random_state=24).as_matrix()
+    R_d = np.stack([R6p[i] @ wrist_rotation(*q[i]) for i in range(n)])
+    prev = q + rng.normal(0, 0.05, (n, 3))
+    qb, ok = solve_wrist_many(R6p, R_d, prev, LO, HI)
+    for i in range(n):
+        try:
+            ref = solve_wrist(R6p[i], R_d[i], prev[i], LO, HI).q
+        except InfeasibleError:
+            assert not ok[i]
+            continue
+        assert ok[i]
+        np.testing.assert_allclose(qb[i], ref, atol=1e-12)
+    assert 0 < ok.sum() < n  # both kinds of rows were exercised
