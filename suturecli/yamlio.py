@@ -29,27 +29,27 @@ def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
     return memo[key]
 
 
-def read_text(path: Path, what: str) -> str:
-    """Read a small UTF-8 text file or raise TaskError naming the file and the problem."""
+def read_text(path: Path, what: str, max_bytes: int = MAX_FILE_BYTES, kind: str = "YAML") -> str:
+    """Read a small UTF-8 text file (a BOM is dropped) or raise TaskError naming the file and the problem."""
     try:
         if not path.exists():
             raise TaskError(f"{path}: {what} file not found")
         if path.is_dir():
             raise TaskError(f"{path}: is a folder, not a {what} file")
         size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise TaskError(f"{path}: {what} file is {size} bytes, more than {MAX_FILE_BYTES}")
+        if size > max_bytes:
+            raise TaskError(f"{path}: {what} file is {size} bytes, more than {max_bytes}")
         data = path.read_bytes()
     except PermissionError:
         raise TaskError(f"{path}: {what} file is not readable (permission denied)") from None
     except OSError as exc:
         raise TaskError(f"{path}: cannot read {what} file ({exc.strerror})") from None
     if b"\x00" in data:
-        raise TaskError(f"{path}: binary data, not a YAML {what} file")
+        raise TaskError(f"{path}: binary data, not a {kind} {what} file")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # editors and spreadsheets may write a BOM
     except UnicodeDecodeError as exc:
-        raise TaskError(f"{path}: not UTF-8 text (byte {exc.start}); not a YAML {what} file") from None
+        raise TaskError(f"{path}: not UTF-8 text (byte {exc.start}); not a {kind} {what} file") from None
 
 
 def parse_mapping(text: str, source: str, what: str) -> dict[str, Any]:

@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import TaskError
+from ..yamlio import read_text
 
 MAX_CSV_BYTES = 4 << 20
 JOINT_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8")
@@ -34,23 +35,7 @@ class PoseTable(NamedTuple):
 
 
 def _read_csv_text(path: Path) -> str:
-    try:
-        size = path.stat().st_size
-        if size > MAX_CSV_BYTES:
-            raise TaskError(f"{path}: poses file is {size} bytes, more than {MAX_CSV_BYTES}")
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise TaskError(f"{path}: poses file not found") from None
-    except IsADirectoryError:
-        raise TaskError(f"{path}: is a folder, not a poses CSV file") from None
-    except OSError as exc:
-        raise TaskError(f"{path}: cannot read poses file ({exc.strerror})") from None
-    if b"\x00" in data:
-        raise TaskError(f"{path}: binary data, not a poses CSV file")
-    try:
-        return data.decode("utf-8-sig")  # spreadsheets often write a BOM
-    except UnicodeDecodeError as exc:
-        raise TaskError(f"{path}: not UTF-8 text (byte {exc.start}); not a poses CSV file") from None
+    return read_text(path, "poses", max_bytes=MAX_CSV_BYTES, kind="CSV")
 
 
 def _column_map(
