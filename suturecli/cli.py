@@ -12,6 +12,7 @@ from .commands import calibrate as calibrate_cmd
 from .commands import emulate as emulate_cmd
 from .commands import plan as plan_cmd
 from .commands import run as run_cmd
+from .commands import sim as sim_cmd
 from .commands import task_tools
 
 app = typer.Typer(
@@ -39,6 +40,7 @@ def main(
 
 
 app.command("plan")(plan_cmd.plan)
+app.command("sim")(sim_cmd.sim)
 app.command("check")(task_tools.check)
 app.command("schema")(task_tools.schema)
 app.command("run")(run_cmd.run)

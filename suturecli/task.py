@@ -106,7 +106,9 @@ class Plant(_Section):
     """Deliberate plant/model mismatch for `suture sim` (the controller keeps the nominal model)."""
 
     mass_scale: Real = Field(default=1.0, gt=0.0, le=10.0, description="simulated masses and inertias x this")
-    joint_damping: Real = Field(default=0.0, ge=0.0, le=100.0, description="viscous damping per joint [N m s/rad]")
+    joint_damping: Real | list[Real] = Field(
+        default=0.0, description="viscous damping [N m s/rad], every joint or 8 values (q1..q8)"
+    )
     sensor_noise: Real = Field(default=0.0, ge=0.0, le=0.1, description="joint angle noise SD [rad]")
     seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
     payload_kg: Real = Field(default=0.0, ge=0.0, le=6.0, description="extra point mass at the jaw tip [kg]")
@@ -118,6 +120,14 @@ class Plant(_Section):
     @field_validator("start_offset_rad")
     @classmethod
     def _offset(cls, v: float | list[float]) -> float | list[float]:
+        return _per_joint(v, positive=False)
+
+    @field_validator("joint_damping")
+    @classmethod
+    def _damping(cls, v: float | list[float]) -> float | list[float]:
+        for x in v if isinstance(v, list) else [v]:
+            if not 0.0 <= x <= 100.0:
+                raise ValueError(f"must be between 0 and 100 N m s/rad, got {x:g}")
         return _per_joint(v, positive=False)
 
 
@@ -133,9 +143,12 @@ class Sim(_Section):
 
     rate_hz: Real = Field(default=1000.0, ge=100.0, le=20_000.0, description="control and physics rate [Hz]")
     control: Literal["task", "joint"] = "task"
-    kp: Real | list[Real] = Field(default=900.0, description="computed-torque Kp [1/s^2], scalar or 8")
-    kd: Real | list[Real] = Field(default=60.0, description="computed-torque Kd [1/s], scalar or 8")
-    lead_in_s: Real = Field(default=0.2, ge=0.0, le=60.0, description="hold at the start pose before t = 0")
+    # Defaults: critically damped, wn = 30 rad/s on the arm (q1..q5, whose errors the RCM loop also
+    # corrects) and wn = 100 rad/s on q6..q8, the light joints that turn the instrument, where
+    # unmodelled damping would otherwise roll and tilt the needle.
+    kp: Real | list[Real] = Field(default=[900.0] * 5 + [1.0e4] * 3, description="computed-torque Kp [1/s^2], scalar or 8")
+    kd: Real | list[Real] = Field(default=[60.0] * 5 + [200.0] * 3, description="computed-torque Kd [1/s], scalar or 8")
+    lead_in_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold at the start pose before t = 0")
     settle_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold time after the motion")
     plant: Plant = Plant()
     acceptance: SimAcceptance = SimAcceptance()

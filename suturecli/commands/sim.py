@@ -1,0 +1,147 @@
+"""`suture sim`: the plan under robot dynamics (PyBullet plant, computed torque, online RCM loop)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .common import handle_errors, output_dir, resolve_task_path, stderr_is_tty
+
+# Keyword arguments of execute_sim besides the task's `sim` settings.
+RUN_OPTIONS = ("gui", "figures", "progress")
+
+
+def sim_limits(loaded: Any) -> dict[str, float]:
+    """Acceptance limits of a simulated run, from the task's `sim.acceptance` section."""
+    a = loaded.task.sim.acceptance
+    return {"tip_error_m": a.tip_error_m, "rcm_error_m": a.rcm_error_m}
+
+
+def _finite_or_none(d: Any) -> Any:
+    # A diverged run has NaN figures; JSON has no NaN, so they are written as null.
+    if isinstance(d, dict):
+        return {k: _finite_or_none(v) for k, v in d.items()}
+    if isinstance(d, list):
+        return [_finite_or_none(v) for v in d]
+    if isinstance(d, float) and not math.isfinite(d):
+        return None
+    return d
+
+
+def _snapshot_time(plan: Any) -> float:
+    """When the needle tip is deepest in the tissue (the moment the snapshot shows)."""
+    from ..planner import surface_height
+
+    return float(plan.t[int(surface_height(plan.loaded, plan.tip_d).argmin())])
+
+
+def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> dict[str, Any]:
+    """Simulate a task file; writes sim.csv, summary.json and the figures; returns the summary (with `ok`).
+
+    overrides: any `sim` setting (control, rate_hz, kp, kd, lead_in_s, settle_s) or `sim.plant` setting
+    (mass_scale, joint_damping, sensor_noise, seed, payload_kg, friction_nm, start_offset_rad); None
+    keeps the task's value. Also gui (bool), figures (bool, default True), progress (callable(k, n)).
+    Raises TaskError (bad input, nothing written) or DivergenceError (sim.csv and summary.json hold the
+    run up to the divergence; the exception's `summary` attribute is the summary).
+    """
+    from ..errors import DivergenceError
+    from ..outputs import write_csv, write_summary
+    from ..planner import plan_task
+    from ..sim.config import apply_overrides, resolve_settings
+    from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
+    from ..sim.runner import run_sim
+    from ..task import load_task
+
+    task_path, out = Path(task_path), (Path(out) if out is not None else None)
+    gui = bool(overrides.pop("gui", False))
+    figures = bool(overrides.pop("figures", True))
+    progress = overrides.pop("progress", None)
+    loaded = apply_overrides(load_task(task_path), overrides)
+    plan = plan_task(loaded)
+    settings = resolve_settings(loaded, plan, gui)
+    folder = output_dir(out, loaded.name)
+    result = run_sim(plan, settings, progress, snapshot_time_s=_snapshot_time(plan) if figures else None)
+    limits = sim_limits(loaded)
+    ev = evaluate_sim(plan, settings, result, limits)
+    summary = _finite_or_none(ev.summary)
+    write_csv(folder / "sim.csv", sim_csv_header(), sim_csv_columns(result, ev))
+    write_summary(folder / "summary.json", summary)
+    if figures:
+        from ..sim.figures import sim_figures
+
+        sim_figures(result, ev, limits, plan.robot.limits.effort, folder)
+    summary["out_dir"] = str(folder)
+    summary["gui_shown"] = result.gui
+    if result.diverged:
+        exc = DivergenceError(f"{result.diverged}; {folder / 'sim.csv'} keeps the run up to then")
+        exc.summary = summary  # type: ignore[attr-defined]
+        raise exc
+    return summary
+
+
+class _Progress:
+    """A rich progress bar on stderr, fed by the simulation loop every few hundred steps."""
+
+    def __init__(self, title: str) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.bar = Progress(TextColumn(title), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                            TimeRemainingColumn(), console=Console(stderr=True), transient=True,
+                            refresh_per_second=5)
+        self.task = self.bar.add_task(title, total=1)
+
+    def __call__(self, k: int, n: int) -> None:
+        self.bar.update(self.task, completed=k, total=n)
+
+    def __enter__(self) -> _Progress:  # noqa: PYI034 (final private class)
+        self.bar.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.stop()
+
+
+@handle_errors
+def sim(
+    task: Annotated[Path | None, typer.Argument(help="Task YAML file (default: the bundled single-stitch task).",
+                                                show_default=False)] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default: ./suture-out/<task name>/).")] = None,
+    control: Annotated[str | None, typer.Option("--control", help="Outer loop: task (online RCM, default) or joint.")] = None,
+    gui: Annotated[bool, typer.Option("--gui/--headless", help="Open PyBullet's GUI (when a display exists).")] = False,
+    rate_hz: Annotated[float | None, typer.Option("--rate", help="Control and physics rate (Hz).")] = None,
+    kp: Annotated[float | None, typer.Option("--kp", help="Computed-torque Kp for every joint (1/s^2).")] = None,
+    kd: Annotated[float | None, typer.Option("--kd", help="Computed-torque Kd for every joint (1/s).")] = None,
+    mass_scale: Annotated[float | None, typer.Option("--mass-scale", help="Plant masses and inertias x this.")] = None,
+    joint_damping: Annotated[float | None, typer.Option("--joint-damping", help="Plant damping on every joint (N m s/rad).")] = None,
+    sensor_noise: Annotated[float | None, typer.Option("--sensor-noise", help="Joint angle noise SD (rad).")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of the sensor noise.")] = None,
+    payload_kg: Annotated[float | None, typer.Option("--payload", help="Extra mass at the jaw tip (kg).")] = None,
+    friction_nm: Annotated[float | None, typer.Option("--friction", help="Coulomb friction per joint (N m).")] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the PNG figures.")] = False,
+) -> None:
+    """Simulate a plan under dynamics with computed torque. Example: suture sim --headless --out out/"""
+    from ..report import print_summary
+
+    path = resolve_task_path(task)
+    overrides = {"control": control, "rate_hz": rate_hz, "kp": kp, "kd": kd, "mass_scale": mass_scale,
+                 "joint_damping": joint_damping, "sensor_noise": sensor_noise, "seed": seed,
+                 "payload_kg": payload_kg, "friction_nm": friction_nm}
+    if stderr_is_tty():
+        with _Progress(f"sim {path.stem}") as bar:
+            summary = execute_sim(path, out, gui=gui, figures=not no_figures, progress=bar, **overrides)
+    else:
+        summary = execute_sim(path, out, gui=gui, figures=not no_figures, **overrides)
+    if gui and not summary["gui_shown"]:
+        typer.echo("warning: --gui: no display found, ran headless", err=True)
+    if summary["plan_torque_demand_ratio"] > 1.0:
+        typer.echo(f"warning: the plan needs {summary['plan_torque_demand_ratio']:.2f} x the effort limit of "
+                   f"{summary['plan_torque_demand_joint']} from this plant (sim.plant); no controller can track it",
+                   err=True)
+    print_summary(summary, title=f"sim: {summary['task']} ({summary['control']} control)")
+    if not summary["ok"]:
+        typer.echo("error: simulation outside acceptance limits: " + "; ".join(summary["failures"]), err=True)
+        raise typer.Exit(1)

@@ -1,0 +1,81 @@
+"""Resolve a run's settings from the task's `sim` section and the caller's overrides, and refuse
+settings the discrete closed loop cannot hold before anything runs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from ..errors import TaskError
+from ..planner import Plan
+from ..task import LoadedTask, Sim
+from ..validation import format_validation_error
+from .computed_torque import check_gains, check_outer_gains, gain_vector
+from .plant import PlantSpec
+from .runner import SimSettings
+
+SIM_KEYS = ("control", "rate_hz", "kp", "kd", "lead_in_s", "settle_s")
+PLANT_KEYS = ("mass_scale", "joint_damping", "sensor_noise", "seed", "payload_kg", "friction_nm", "start_offset_rad")
+INERTIA_SAMPLES = 25  # configurations along the plan where the joint inertia is checked
+
+
+def apply_overrides(loaded: LoadedTask, overrides: dict[str, Any]) -> LoadedTask:
+    """The task with `sim` keys replaced by the overrides that are not None (validated like the file).
+
+    The plan is sampled at the simulation rate, so motion.rate_hz follows sim.rate_hz.
+    """
+    unknown = sorted(set(overrides) - set(SIM_KEYS) - set(PLANT_KEYS))
+    if unknown:
+        raise TaskError(f"sim: unknown setting {', '.join(unknown)} (known: {', '.join(SIM_KEYS + PLANT_KEYS)})")
+    task = loaded.task
+    data = task.sim.model_dump()
+    for key in SIM_KEYS:
+        if overrides.get(key) is not None:
+            data[key] = overrides[key]
+    for key in PLANT_KEYS:
+        if overrides.get(key) is not None:
+            data["plant"][key] = overrides[key]
+    try:
+        sim = Sim.model_validate(data)
+    except ValidationError as exc:
+        raise TaskError(f"sim.{format_validation_error(exc)}") from None
+    motion = task.motion.model_copy(update={"rate_hz": sim.rate_hz})
+    return loaded.model_copy(update={"task": task.model_copy(update={"sim": sim, "motion": motion})})
+
+
+def plant_damping_rate(plan: Plan, joint_damping: np.ndarray, mass_scale: float) -> np.ndarray:
+    """Joint damping over joint inertia [1/s] per joint, the worst over the plan: the extra Kd of eq. 18.
+
+    Uses the largest diagonal entry of the plant's M(q)^-1 (nominal M times mass_scale) at a few
+    configurations along the plan.
+    """
+    if not np.any(joint_damping):
+        return np.zeros(8)
+    import pinocchio as pin
+
+    model = plan.robot.model
+    data = model.createData()
+    worst = np.zeros(8)
+    for i in np.linspace(0, len(plan.q) - 1, INERTIA_SAMPLES).astype(int):
+        Minv = pin.computeMinverse(model, data, plan.q[i])
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle only
+        worst = np.maximum(worst, np.diag(Minv))
+    return joint_damping * worst / mass_scale
+
+
+def resolve_settings(loaded: LoadedTask, plan: Plan, gui: bool = False) -> SimSettings:
+    """SimSettings of a validated task; raises TaskError for gains or a rate the loop cannot hold."""
+    task = loaded.task
+    sim, plant = task.sim, task.sim.plant
+    kp, kd = gain_vector(sim.kp, "sim.kp"), gain_vector(sim.kd, "sim.kd")
+    damping = np.broadcast_to(np.asarray(plant.joint_damping, dtype=float), (8,)).copy()
+    check_gains(kp, kd, sim.rate_hz, plant_damping_rate(plan, damping, plant.mass_scale))
+    if sim.control == "task":
+        check_outer_gains(task.gains.k1, task.gains.k2, sim.rate_hz)
+    offset = np.broadcast_to(np.asarray(plant.start_offset_rad, dtype=float), (8,)).copy()
+    spec = PlantSpec(sim.rate_hz, plant.mass_scale, tuple(damping.tolist()), plant.friction_nm, plant.payload_kg, gui)
+    return SimSettings(sim.control, sim.rate_hz, kp, kd, sim.lead_in_s, sim.settle_s, spec, plant.sensor_noise,
+                       plant.seed, offset)

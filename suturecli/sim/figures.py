@@ -1,0 +1,120 @@
+"""PNG figures of a simulated run (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..robot import JOINT_NAMES
+from .results import Evaluated
+from .runner import SimResult
+
+FIGURES = ("sim_errors.png", "sim_tracking.png", "sim_torques.png", "sim_snapshot.png")
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _mark_lead_in(ax, t: np.ndarray) -> None:
+    if len(t) and t[0] < 0.0:
+        ax.axvspan(t[0], 0.0, color="0.9", lw=0, label="lead-in hold")
+
+
+def plot_errors(result: SimResult, ev: Evaluated, limits: dict[str, float], path: Path) -> None:
+    """Needle-tip and RCM error over time against the acceptance limits (paper Fig. 13, 21, 22)."""
+    plt = _pyplot()
+    t = result.log.t
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for ax, y, key, label in ((axes[0], ev.tip_error, "tip_error_m", "needle-tip error"),
+                              (axes[1], ev.trace.rcm_error, "rcm_error_m", "RCM error")):
+        _mark_lead_in(ax, t)
+        ax.semilogy(t, np.maximum(y * 1e3, 1e-9), lw=0.8, label=label)
+        ax.axhline(limits[key] * 1e3, color="r", ls="--", lw=0.8, label=f"acceptance {limits[key] * 1e3:g} mm")
+        ax.set_ylabel(f"{label} [mm]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[1].set_xlabel("time [s]")
+    s = ev.summary
+    fig.suptitle(f"{s['task']}: simulated {s['control']} control, tip max {s.get('tip_error_max_m', np.nan) * 1e3:.3g} mm, "
+                 f"RCM max {s.get('rcm_error_max_m', np.nan) * 1e3:.3g} mm")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_tracking(result: SimResult, path: Path) -> None:
+    """Joint tracking error q_d - q per joint [mrad]."""
+    plt = _pyplot()
+    log = result.log
+    fig, axes = plt.subplots(4, 2, figsize=(10, 8), sharex=True)
+    for j, ax in enumerate(axes.ravel()):
+        _mark_lead_in(ax, log.t)
+        ax.plot(log.t, (log.q_d[:, j] - log.q[:, j]) * 1e3, lw=0.7)
+        ax.set_title(JOINT_NAMES[j], fontsize=9)
+        ax.set_ylabel("q_d - q [mrad]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle("joint tracking error of computed torque (eq. 18)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_torques(result: SimResult, effort: np.ndarray, path: Path) -> None:
+    """Applied joint torques against the URDF effort limits, saturated samples marked."""
+    plt = _pyplot()
+    log = result.log
+    fig, axes = plt.subplots(4, 2, figsize=(10, 8), sharex=True)
+    for j, ax in enumerate(axes.ravel()):
+        ax.plot(log.t, log.tau[:, j], lw=0.7)
+        for s in (-1.0, 1.0):
+            ax.axhline(s * effort[j], color="r", ls="--", lw=0.8)
+        sat = log.saturated[:, j]
+        if sat.any():
+            ax.plot(log.t[sat], log.tau[sat, j], "r.", ms=2, label="saturated")
+            ax.legend(fontsize=7, loc="upper right")
+        ax.set_title(f"{JOINT_NAMES[j]} (limit {effort[j]:g} N m)", fontsize=9)
+        ax.set_ylabel("tau [N m]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle("joint torques against the effort limits")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def save_snapshot(image: np.ndarray, caption: str, path: Path) -> None:
+    plt = _pyplot()
+    h, w = image.shape[:2]
+    fig = plt.figure(figsize=(w / 100, h / 100 + 0.4), dpi=100)
+    ax = fig.add_axes((0.0, 0.0, 1.0, h / (h + 40)))
+    ax.imshow(image)
+    ax.axis("off")
+    fig.text(0.5, 1.0 - 20 / (h + 40), caption, ha="center", va="center", fontsize=10)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def sim_figures(result: SimResult, ev: Evaluated, limits: dict[str, float], effort: np.ndarray, folder: Path) -> list[Path]:
+    """Write every figure that has data; returns their paths."""
+    paths = [folder / name for name in FIGURES]
+    if len(result.log.t) == 0:
+        return []
+    plot_errors(result, ev, limits, paths[0])
+    plot_tracking(result, paths[1])
+    plot_torques(result, effort, paths[2])
+    out = paths[:3]
+    if result.snapshot is not None:
+        save_snapshot(result.snapshot, "robot suturing (left) and the needle in the tissue (right), PyBullet TinyRenderer",
+                      paths[3])
+        out.append(paths[3])
+    return out

@@ -1,0 +1,95 @@
+"""What the controllers track, sampled on the simulation grid: a lead-in hold, the plan, a settle hold.
+
+Step k of the run is at t_k = (k - n_lead) dt: negative times are the lead-in (the robot holding its
+start pose under control before the motion begins), t in [0, T] the plan, then the settle hold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics import ARM_DOF, Kinematics
+from ..planner import Plan
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """Sample times of a run and the plan sample each step tracks."""
+
+    rate_hz: float
+    t: np.ndarray  # (N,) [s], t = 0 where the planned motion starts
+    plan_index: np.ndarray  # (N,) index into the plan's samples (held at both ends)
+    n_lead: int
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def steps(self) -> int:
+        return len(self.t)
+
+
+def build_timeline(plan: Plan, rate_hz: float, lead_in_s: float, settle_s: float) -> Timeline:
+    """Lead-in, the plan's samples (which must be on the rate_hz grid), settle."""
+    n_plan = len(plan.t)
+    if n_plan > 1 and abs((plan.t[1] - plan.t[0]) * rate_hz - 1.0) > 1e-9:
+        raise ValueError("the plan must be sampled at the simulation rate")
+    n_lead = round(lead_in_s * rate_hz)
+    n_settle = round(settle_s * rate_hz)
+    k = np.arange(n_lead + n_plan + n_settle)
+    t = plan.t[0] + (k - n_lead) / rate_hz
+    idx = np.clip(k - n_lead, 0, n_plan - 1)
+    return Timeline(rate_hz, t, idx, n_lead)
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """Planned q, qd, qdd [rad, rad/s, rad/s^2] at every step; speeds zero while holding."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+def joint_reference(plan: Plan, timeline: Timeline) -> JointReference:
+    """The planned trajectory on the run's steps (the joint-space outer loop, `--control joint`)."""
+    idx = timeline.plan_index
+    hold = (timeline.t < plan.t[0]) | (timeline.t > plan.t[-1])
+    qd = plan.qd[idx].copy()
+    qdd = plan.qdd[idx].copy()
+    qd[hold] = 0.0
+    qdd[hold] = 0.0
+    return JointReference(plan.q[idx].copy(), qd, qdd)
+
+
+@dataclass(frozen=True)
+class ToolReference:
+    """Targets of the online RCM controller (eq. 7) and wrist solver (eq. 34) at every step."""
+
+    p_tool: np.ndarray  # (N, 3) shaft end P_tool_d: the plan's compensated command (eq. 37-38) [m]
+    v_tool: np.ndarray  # (N, 3) its planned velocity, the feedforward of eq. 20 [m/s]
+    R_jaw: np.ndarray  # (N, 3, 3) planned jaw orientation R_d (eq. 33)
+
+
+def tool_reference(plan: Plan, kin: Kinematics, timeline: Timeline) -> ToolReference:
+    """P_tool_d, its velocity and R_d from the planned joints by forward kinematics.
+
+    The plan's joints place P_tool at the compensated command and the jaw at R_d of its waypoints, so
+    their forward kinematics is the target the paper's online loop (Fig. 4, 10) tracks.
+    """
+    n = len(plan.t)
+    p_tool = np.empty((n, 3))
+    v_tool = np.empty((n, 3))
+    R = np.empty((n, 3, 3))
+    for i in range(n):
+        _, p_t, _, J_t = kin.point_jacobians(plan.q[i])
+        p_tool[i] = p_t
+        v_tool[i] = J_t @ plan.qd[i, :ARM_DOF]
+        R[i] = kin.pose(plan.q[i]).R_base_jaw
+    idx = timeline.plan_index
+    v = v_tool[idx]
+    v[(timeline.t < plan.t[0]) | (timeline.t > plan.t[-1])] = 0.0
+    return ToolReference(p_tool[idx], v, R[idx])

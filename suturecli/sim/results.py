@@ -1,0 +1,107 @@
+"""A simulated run as the standard summary (evaluate.evaluate_motion), plus its CSV columns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..evaluate import check_acceptance, evaluate_motion, planned_tip_at
+from ..kinematics import Kinematics
+from ..metrics import ToolTrace, trace_tool
+from ..planner import Plan
+from ..robot import JOINT_NAMES
+from .computed_torque import torque_demand
+from .runner import SimResult, SimSettings
+
+
+def sim_csv_header() -> list[str]:
+    """Columns of sim.csv, units in the names."""
+    j = range(1, 9)
+    return ["t_s", *(f"q{i}_rad" for i in j), *(f"qd{i}_rad_s" for i in j), *(f"q_d{i}_rad" for i in j),
+            *(f"qd_d{i}_rad_s" for i in j), *(f"tau{i}_Nm" for i in j), "tip_x_m", "tip_y_m", "tip_z_m",
+            "tip_error_m", "rcm_error_m"]
+
+
+@dataclass
+class Evaluated:
+    summary: dict[str, Any]
+    trace: ToolTrace  # every row of the run
+    tip_error: np.ndarray  # every row [m]
+
+
+def evaluate_sim(plan: Plan, settings: SimSettings, result: SimResult, limits: dict[str, float]) -> Evaluated:
+    """Summary with the plan's keys (over t >= 0: motion and settle) plus the simulation's own figures."""
+    kin = Kinematics(plan.robot)
+    log = result.log
+    moving = log.t >= plan.t[0]
+    lead = ~moving
+    if moving.sum() >= 2:
+        summary, trace_m, tip_err_m = evaluate_motion(plan, kin, log.t[moving], log.q[moving])
+    else:  # diverged before the motion began
+        summary, trace_m, tip_err_m = {}, None, None
+    trace_l = trace_tool(kin, log.q[lead], plan.tip_in_jaw, plan.trocar)
+    tip_err_l = np.linalg.norm(trace_l.tip - planned_tip_at(plan, log.t[lead]), axis=1)
+    trace, tip_err = _join(trace_l, tip_err_l, trace_m, tip_err_m)
+    failures = check_acceptance(summary, limits) if summary else ["the run stopped before the motion began"]
+    if result.diverged:
+        failures.insert(0, result.diverged)
+    sim_time = len(log.t) / settings.rate_hz
+    sat = log.saturated
+    track = np.abs(log.q_d[moving] - log.q[moving]).max(axis=0) if moving.any() else np.full(8, np.nan)
+    demand = torque_demand(plan.robot.model, plan.q, plan.qd, plan.qdd, plan.robot.limits.effort,
+                           settings.plant.mass_scale, np.asarray(settings.plant.joint_damping))
+    j_demand = int(np.argmax(demand))
+    out: dict[str, Any] = {
+        "task": plan.loaded.name,
+        "command": "sim",
+        **summary,
+        "ok": not failures,
+        "failures": failures,
+        "pipeline_time_s": plan.pipeline_time_s,
+        "waypoints": plan.waypoint_count,
+        "control": settings.control,
+        "rate_hz": settings.rate_hz,
+        "realtime_factor": sim_time / result.wall_time_s if result.wall_time_s > 0 else 0.0,
+        "sim_time_s": sim_time,
+        "wall_time_s": result.wall_time_s,
+        "torque_saturation_fraction": float(sat.any(axis=1).mean()) if len(sat) else 0.0,
+        "torque_saturation_joints": [JOINT_NAMES[j] for j in range(8) if len(sat) and sat[:, j].any()],
+        "tracking_error_max_rad": track.tolist(),
+        "plan_torque_demand_ratio": float(demand[j_demand]),  # plant torque the plan needs / effort limit
+        "plan_torque_demand_joint": JOINT_NAMES[j_demand],
+        "lead_in_s": settings.lead_in_s,
+        "lead_in_tip_error_max_m": float(tip_err_l.max()) if len(tip_err_l) else 0.0,
+        "lead_in_rcm_error_max_m": float(trace_l.rcm_error.max()) if len(tip_err_l) else 0.0,
+        "completed": result.diverged is None,
+        "diverged": result.diverged,
+        "manipulability_min": result.p_min,
+        "damped_steps": result.damped_steps,
+        "plant": {
+            "mass_scale": settings.plant.mass_scale,
+            "joint_damping": list(settings.plant.joint_damping),
+            "sensor_noise": settings.sensor_noise,
+            "seed": settings.seed,
+            "payload_kg": settings.plant.payload_kg,
+            "friction_nm": settings.plant.friction_nm,
+            "start_offset_rad": settings.start_offset.tolist(),
+        },
+        "kp": settings.kp.tolist(),
+        "kd": settings.kd.tolist(),
+    }
+    if not np.isfinite(out["manipulability_min"]):
+        out["manipulability_min"] = None
+    return Evaluated(out, trace, tip_err)
+
+
+def _join(trace_l: ToolTrace, err_l: np.ndarray, trace_m: ToolTrace | None, err_m: np.ndarray | None):
+    if trace_m is None:
+        return trace_l, err_l
+    return (ToolTrace(*(np.concatenate([a, b]) for a, b in zip(trace_l, trace_m))),
+            np.concatenate([err_l, err_m]))
+
+
+def sim_csv_columns(result: SimResult, ev: Evaluated) -> list[np.ndarray]:
+    log = result.log
+    return [log.t, log.q, log.qd, log.q_d, log.qd_d, log.tau, ev.trace.tip, ev.tip_error, ev.trace.rcm_error]

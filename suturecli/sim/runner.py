@@ -1,0 +1,257 @@
+"""The simulation loop: read the plant, run the outer loop and computed torque, clip, step, log.
+
+Each step: measured joints (plus sensor noise) -> controller -> torques clipped at the URDF effort
+limits -> one PyBullet step. Rows are kept in memory (formatting a CSV row would cost more than the
+control step) and written afterwards, also when the run diverges. Divergence (a NaN, a joint past its
+position limit, or one running away at OVERSPEED x its speed limit) is checked every CHECK_EVERY
+steps on the rows so far, so the run stops within CHECK_EVERY periods (20 ms at 1 kHz) and the
+report names the first bad step exactly. The cyclic garbage collector is paused during the loop.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics import Kinematics
+from ..planner import Plan
+from ..robot import JOINT_NAMES
+from ..task import surface_point, unit_normal
+from .online import JointController, TaskController
+from .plant import PlantSpec, PybulletPlant, SceneMarkers
+from .references import Timeline, build_timeline, joint_reference, tool_reference
+
+CHECK_EVERY = 20  # steps between divergence checks (20 ms at 1 kHz)
+OVERSPEED = 2.0  # a joint faster than this times its URDF velocity limit has run away
+PROGRESS_EVERY = 250  # steps between progress callbacks
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Everything a run needs besides the plan (resolved from the task and the overrides)."""
+
+    control: str  # "task" | "joint"
+    rate_hz: float
+    kp: np.ndarray  # (8,) [1/s^2]
+    kd: np.ndarray  # (8,) [1/s]
+    lead_in_s: float
+    settle_s: float
+    plant: PlantSpec
+    sensor_noise: float  # [rad] SD
+    seed: int
+    start_offset: np.ndarray  # (8,) [rad]
+
+
+@dataclass
+class SimLog:
+    """The run, one row per control step (only the steps that ran)."""
+
+    t: np.ndarray  # (N,) [s]
+    q: np.ndarray  # (N, 8) plant joints (true, without sensor noise) [rad]
+    qd: np.ndarray  # [rad/s]
+    q_d: np.ndarray  # reference handed to computed torque [rad]
+    qd_d: np.ndarray  # [rad/s]
+    tau: np.ndarray  # applied (clipped) torque [N m]
+    saturated: np.ndarray  # (N, 8) bool: the computed torque exceeded the effort limit
+
+
+@dataclass
+class SimResult:
+    log: SimLog
+    timeline: Timeline
+    wall_time_s: float
+    diverged: str | None  # what went wrong, or None
+    p_min: float = math.nan  # smallest manipulability of eq. 22 seen by the task controller
+    damped_steps: int = 0  # steps with sigma > 0 (eq. 23)
+    snapshot: np.ndarray | None = None  # rendered RGB image
+    gui: bool = False  # the PyBullet GUI was shown
+
+
+def scene_markers(plan: Plan) -> SceneMarkers:
+    """Tissue block under the stitches' centre on the tissue plane, and the trocar."""
+    task = plan.loaded.task
+    stitch_mid = np.mean([np.add(s.entry, s.exit) / 2.0 for s in task.stitches], axis=0)
+    n = unit_normal(task)
+    on_surface = stitch_mid - ((stitch_mid - surface_point(task)) @ n) * n
+    return SceneMarkers(on_surface, n, plan.trocar)
+
+
+def needle_drawing(plan: Plan) -> np.ndarray:
+    """Points along the task's needle in the jaw frame (tip first)."""
+    from ..kinematics import needle_points_in_jaw
+
+    needle = plan.loaded.task.needle
+    return needle_points_in_jaw(needle.radius, math.radians(needle.arc_deg), math.radians(needle.grasp_deg), 48)
+
+
+def build_plant(plan: Plan, settings: SimSettings) -> PybulletPlant:
+    """The PyBullet world for a plan: robot with the plant mismatch, needle, tissue, trocar."""
+    return PybulletPlant(plan.robot, settings.plant, needle_drawing(plan), scene_markers(plan))
+
+
+def build_controller(
+    plan: Plan, kin: Kinematics, settings: SimSettings, timeline: Timeline
+) -> JointController | TaskController:
+    """The outer loop named by settings.control, with its references on the run's time grid."""
+    jref = joint_reference(plan, timeline)
+    if settings.control == "joint":
+        return JointController(kin, jref, settings.kp, settings.kd)
+    task = plan.loaded.task
+    return TaskController(kin, jref, tool_reference(plan, kin, timeline), plan.trocar, task.gains.k1,
+                          task.gains.k2, task.damping.sigma0, task.damping.p_s, settings.kp, settings.kd,
+                          1.0 / settings.rate_hz)
+
+
+def first_bad_row(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, vmax: np.ndarray) -> tuple[int, str] | None:
+    """(row, what) of the first state x = [q; qd] that is not finite, outside [lower, upper] or faster
+    than OVERSPEED x vmax; None when every row is fine."""
+    q, qd = x[:, :8], x[:, 8:]
+    finite = np.isfinite(x).all(axis=1)
+    inside = (q >= lower).all(axis=1) & (q <= upper).all(axis=1)
+    slow = (np.abs(qd) <= OVERSPEED * vmax).all(axis=1)
+    bad = np.flatnonzero(~(finite & inside & slow))
+    if len(bad) == 0:
+        return None
+    i = int(bad[0])
+    if not finite[i]:
+        j = int(np.flatnonzero(~np.isfinite(x[i]))[0]) % 8
+        return i, f"{JOINT_NAMES[j]} is not finite (NaN or inf)"
+    if not inside[i]:
+        j = int(np.flatnonzero((q[i] < lower) | (q[i] > upper))[0])
+        side, lim = ("lower", lower[j]) if q[i, j] < lower[j] else ("upper", upper[j])
+        return i, f"{JOINT_NAMES[j]} at {math.degrees(q[i, j]):.1f} deg left its {side} limit {math.degrees(lim):.1f} deg"
+    j = int(np.flatnonzero(np.abs(qd[i]) > OVERSPEED * vmax)[0])
+    return i, (f"{JOINT_NAMES[j]} at {math.degrees(abs(qd[i, j])):.0f} deg/s, over {OVERSPEED:g} x its "
+               f"{math.degrees(vmax[j]):.0f} deg/s limit (runaway)")
+
+
+def _to_log(rows: list[tuple], timeline: Timeline, effort: np.ndarray) -> SimLog:
+    n = len(rows)
+    x, x_d, tau = (np.array([r[i] for r in rows], dtype=float).reshape(n, -1) for i in range(3))
+    if n == 0:
+        x = x_d = np.zeros((0, 16))
+        tau = np.zeros((0, 8))
+    return SimLog(timeline.t[:n], x[:, :8], x[:, 8:], x_d[:, :8], x_d[:, 8:], np.clip(tau, -effort, effort),
+                  np.abs(tau) > effort)
+
+
+def run_sim(
+    plan: Plan,
+    settings: SimSettings,
+    progress: Callable[[int, int], None] | None = None,
+    snapshot_time_s: float | None = None,
+) -> SimResult:
+    """Simulate the plan under the settings; returns the log (also on divergence) and timing."""
+    robot = plan.robot
+    kin = Kinematics(robot)
+    timeline = build_timeline(plan, settings.rate_hz, settings.lead_in_s, settings.settle_s)
+    ctrl = build_controller(plan, kin, settings, timeline)
+    n = timeline.steps
+    rng = np.random.default_rng(settings.seed)
+    noise = None
+    if settings.sensor_noise > 0.0:  # on the angles the controller reads, not on the speeds
+        noise = np.zeros((n, 16))
+        noise[:, :8] = rng.normal(0.0, settings.sensor_noise, (n, 8))
+    effort = robot.limits.effort
+    plant = build_plant(plan, settings)
+    try:
+        plant.reset(plan.q[0] + settings.start_offset)
+        plant.look_at(scene_markers(plan).tissue_point)
+        limits = (robot.limits.lower, robot.limits.upper, robot.limits.velocity)
+        rows, wall, diverged = _loop(plant, ctrl, n, noise, effort, limits, timeline, progress)
+        log = _to_log(rows, timeline, effort)
+        result = SimResult(log, timeline, wall, diverged, gui=plant.gui)
+        if isinstance(ctrl, TaskController):
+            result.p_min, result.damped_steps = ctrl.p_min, ctrl.damped_steps
+        finite = np.flatnonzero(np.isfinite(log.q).all(axis=1))
+        if snapshot_time_s is not None and len(finite):
+            i = int(finite[min(np.searchsorted(log.t[finite], snapshot_time_s), len(finite) - 1)])
+            result.snapshot = render_snapshot(plant, plan, log.q[i])
+    finally:
+        plant.close()
+    return result
+
+
+def _loop(plant: PybulletPlant, ctrl, n: int, noise, effort, limits, timeline: Timeline, progress):
+    # Everything the loop touches is bound to a local name: attribute lookups cost as much as the
+    # arithmetic at this rate.
+    p, cid, body, joints = plant.p, plant.cid, plant.body, plant.joints
+    get_states, set_torques, step = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
+    torque_mode = p.TORQUE_CONTROL
+    control = ctrl.step
+    neg_effort = -effort
+    rows: list[tuple] = []
+    append = rows.append
+    array = np.array
+    realtime = plant.gui
+    dt = timeline.dt
+    diverged: str | None = None
+    checked = 0
+    # The rows are tens of thousands of small tuples: the cyclic garbage collector would rescan them
+    # over and over (a third of the loop time). Nothing in the loop creates reference cycles.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    t0 = time.perf_counter()
+    try:
+        for k in range(n):
+            pos, vel, _, _ = zip(*get_states(body, joints, physicsClientId=cid))
+            x = array(pos + vel)  # [q; qd] as the plant has them
+            try:
+                tau, x_d = control(k, x if noise is None else x + noise[k])
+            except (ArithmeticError, ValueError) as exc:  # a NaN state reaching math.asin, 1/(1 - lambda), ...
+                diverged = _check_rows(rows, checked, limits, timeline)  # an earlier row may be the cause
+                if diverged is None:
+                    append((x, x, np.full(8, np.nan)))
+                    diverged = f"diverged at t = {timeline.t[k]:.3f} s: the controller failed ({exc})"
+                break
+            set_torques(body, joints, torque_mode, forces=tau.clip(neg_effort, effort).tolist(), physicsClientId=cid)
+            step(physicsClientId=cid)
+            append((x, x_d, tau))
+            if k - checked == CHECK_EVERY - 1 or k == n - 1:
+                diverged = _check_rows(rows, checked, limits, timeline)
+                if diverged is not None:
+                    break
+                checked = k + 1
+            if progress is not None and k % PROGRESS_EVERY == 0:
+                progress(k, n)
+            if realtime:
+                _wait_until(t0 + (k + 1) * dt)
+    finally:
+        wall = time.perf_counter() - t0
+        if gc_was_enabled:
+            gc.enable()
+    if progress is not None:
+        progress(len(rows), n)
+    return rows, wall, diverged
+
+
+def _check_rows(rows: list[tuple], start: int, limits: tuple[np.ndarray, ...], timeline: Timeline) -> str | None:
+    """Check rows[start:]; on a bad row drop every later row and say when and which joint."""
+    x = np.array([r[0] for r in rows[start:]])
+    bad = first_bad_row(x, *limits)
+    if bad is None:
+        return None
+    first = start + bad[0]
+    del rows[first + 1 :]
+    return f"diverged at t = {timeline.t[first]:.3f} s: {bad[1]}"
+
+
+def _wait_until(deadline: float) -> None:
+    delay = deadline - time.perf_counter()
+    if delay > 0.0:
+        time.sleep(delay)
+
+
+def render_snapshot(plant: PybulletPlant, plan: Plan, q: np.ndarray) -> np.ndarray:
+    """An overview of the robot and a close-up of the needle in the tissue, side by side (RGB)."""
+    kin = Kinematics(plan.robot)
+    pose = kin.pose(q)
+    tip = pose.p_base_jaw + pose.R_base_jaw @ plan.tip_in_jaw
+    whole = plant.render(q, target=np.array([0.3, 0.0, 0.35]), distance=1.5, yaw=50.0, pitch=-20.0)
+    close = plant.render(q, target=tip, distance=0.11, yaw=60.0, pitch=-18.0)
+    return np.concatenate([whole, close], axis=1)

@@ -1,0 +1,94 @@
+"""The fast online controller step equals the reference implementations it is built from."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from suturecli.kinematics import Kinematics
+from suturecli.rcm import rcm_step
+from suturecli.sim.computed_torque import computed_torque
+from suturecli.sim.online import JointController, TaskController
+from suturecli.sim.references import build_timeline, joint_reference, tool_reference
+from suturecli.wrist import solve_wrist
+
+
+@pytest.fixture(scope="module")
+def setup(default_plan):
+    plan = default_plan
+    kin = Kinematics(plan.robot)
+    timeline = build_timeline(plan, 1000.0, 0.1, 0.1)
+    return plan, kin, timeline, joint_reference(plan, timeline), tool_reference(plan, kin, timeline)
+
+
+def test_task_step_equals_rcm_step_wrist_solver_and_computed_torque(setup):
+    """At a perturbed state the step gives eq. 7 rates (rcm_step), eq. 34 angles (solve_wrist), eq. 17 torque."""
+    plan, kin, timeline, jref, tref = setup
+    task = plan.loaded.task
+    kp, kd = np.full(8, 900.0), np.full(8, 60.0)
+    ctrl = TaskController(kin, jref, tref, plan.trocar, task.gains.k1, task.gains.k2, task.damping.sigma0,
+                          task.damping.p_s, kp, kd, timeline.dt)
+    rng = np.random.default_rng(5)
+    k = timeline.n_lead + 2500
+    q = jref.q[k] + rng.normal(0.0, 2e-3, 8)
+    qd = jref.qd[k] + rng.normal(0.0, 1e-2, 8)
+    ctrl.reset(jref.q[k])
+    tau, x_d = ctrl.step(k, np.concatenate([q, qd]))
+    ref = rcm_step(kin, q, tref.p_tool[k], tref.v_tool[k], plan.trocar, task.gains.k1, task.gains.k2,
+                   task.damping.sigma0, task.damping.p_s)
+    np.testing.assert_allclose(x_d[8:13], ref.qdot, rtol=1e-9, atol=1e-12)
+    kin.pose(q)  # forward kinematics of q in kin.data for R_0^6'
+    w = solve_wrist(kin.R_base_6prime(), tref.R_jaw[k], jref.q[k, 5:], plan.robot.limits.lower[5:],
+                    plan.robot.limits.upper[5:])
+    np.testing.assert_allclose(x_d[5:8], w.q, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(x_d[:5], jref.q[k, :5], rtol=0.0, atol=0.0)  # the integrated reference
+    model = plan.robot.model
+    expected = computed_torque(model, model.createData(), q, qd, x_d[:8], x_d[8:], jref.qdd[k], kp, kd)
+    np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
+    _, x_d2 = ctrl.step(k + 1, np.concatenate([q, qd]))
+    np.testing.assert_allclose(x_d2[:5], x_d[:5] + timeline.dt * x_d[8:13], rtol=0.0, atol=1e-15)
+
+
+def test_task_step_at_the_plan_reproduces_the_plan(setup):
+    """On the planned state the online loop asks for the planned joints and rates (zero feedback)."""
+    plan, kin, timeline, jref, tref = setup
+    task = plan.loaded.task
+    ctrl = TaskController(kin, jref, tref, plan.trocar, task.gains.k1, task.gains.k2, task.damping.sigma0,
+                          task.damping.p_s, np.full(8, 900.0), np.full(8, 60.0), timeline.dt)
+    k = timeline.n_lead + 3000
+    ctrl.reset(jref.q[k])
+    _, x_d = ctrl.step(k, np.concatenate([jref.q[k], jref.qd[k]]))
+    np.testing.assert_allclose(x_d[:8], jref.q[k], atol=1e-9)
+    np.testing.assert_allclose(x_d[8:], jref.qd[k], atol=1e-8)
+    assert ctrl.p_min > task.damping.p_s  # an ordinary pose: sigma = 0
+
+
+def test_joint_step_is_computed_torque_on_the_plan(setup):
+    """JointController: tau = rnea(q, qd, qdd_plan + Kd (qd_plan - qd) + Kp (q_plan - q))."""
+    plan, kin, timeline, jref, _ = setup
+    kp, kd = np.linspace(500.0, 1e4, 8), np.linspace(40.0, 200.0, 8)
+    ctrl = JointController(kin, jref, kp, kd)
+    k = timeline.n_lead + 1000
+    q, qd = jref.q[k] + 1e-3, jref.qd[k] - 2e-3
+    tau, x_d = ctrl.step(k, np.concatenate([q, qd]))
+    a = jref.qdd[k] + kd * (jref.qd[k] - qd) + kp * (jref.q[k] - q)
+    model = plan.robot.model
+    np.testing.assert_allclose(tau, pin.rnea(model, model.createData(), q, qd, a), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(x_d, np.concatenate([jref.q[k], jref.qd[k]]))
+
+
+def test_near_a_singular_pose_the_step_uses_the_damped_inverse(setup):
+    """When p < p_s (eq. 23) the rates are rcm_step's damped least squares, not J^-1."""
+    plan, kin, timeline, jref, tref = setup
+    task = plan.loaded.task
+    p_s = 1.0  # every pose counts as near-singular
+    ctrl = TaskController(kin, jref, tref, plan.trocar, task.gains.k1, task.gains.k2, 1e-3, p_s,
+                          np.full(8, 900.0), np.full(8, 60.0), timeline.dt)
+    k = timeline.n_lead + 1500
+    q = jref.q[k] + 1e-3
+    ctrl.reset(jref.q[k])
+    _, x_d = ctrl.step(k, np.concatenate([q, jref.qd[k]]))
+    ref = rcm_step(kin, q, tref.p_tool[k], tref.v_tool[k], plan.trocar, task.gains.k1, task.gains.k2, 1e-3, p_s)
+    assert ref.sigma > 0.0 and ctrl.damped_steps == 1
+    np.testing.assert_allclose(x_d[8:13], ref.qdot, rtol=1e-12, atol=1e-15)
