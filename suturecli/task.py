@@ -146,8 +146,8 @@ class Sim(_Section):
     # Defaults: critically damped, wn = 30 rad/s on the arm (q1..q5, whose errors the RCM loop also
     # corrects) and wn = 100 rad/s on q6..q8, the light joints that turn the instrument, where
     # unmodelled damping would otherwise roll and tilt the needle.
-    kp: Real | list[Real] = Field(default=[900.0] * 5 + [1.0e4] * 3, description="computed-torque Kp [1/s^2], scalar or 8")
-    kd: Real | list[Real] = Field(default=[60.0] * 5 + [200.0] * 3, description="computed-torque Kd [1/s], scalar or 8")
+    kp: Real | list[Real] = Field(default=[900.0] * 5 + [4.0e4] * 3, description="computed-torque Kp [1/s^2], scalar or 8")
+    kd: Real | list[Real] = Field(default=[60.0] * 5 + [400.0] * 3, description="computed-torque Kd [1/s], scalar or 8")
     lead_in_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold at the start pose before t = 0")
     settle_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold time after the motion")
     plant: Plant = Plant()

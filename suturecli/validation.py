@@ -39,6 +39,8 @@ Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_vec3)]
 def _loc(loc: tuple[Any, ...]) -> str:
     parts: list[str] = []
     for item in loc:
+        if isinstance(item, str) and "[" in item:  # a union member's label, e.g. "function-before[...]"
+            continue
         if isinstance(item, int):
             parts.append(f"[{item}]")
         else:
@@ -49,7 +51,8 @@ def _loc(loc: tuple[Any, ...]) -> str:
 def format_validation_error(exc: ValidationError) -> str:
     """First error as `dotted.location: message`, plus how many more there are, on one line."""
     errors = exc.errors(include_url=False)
-    first = errors[0]
+    # For a union (scalar or list), report the member whose shape matches what was written.
+    first = next((e for e in errors if not (e["type"] == "value_error" and "got list" in e["msg"])), errors[0])
     msg = first["msg"]
     msg = msg.removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+import re
 from typing import Any
 
 import yaml
@@ -11,6 +12,24 @@ from .errors import TaskError
 
 MAX_FILE_BYTES = 1 << 20
 MAX_EXPANDED_NODES = 100_000
+
+
+class SafeLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, but numbers like 1e4 and 4.0e4 are floats (YAML 1.2), not strings."""
+
+
+SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
@@ -57,7 +76,7 @@ def parse_mapping(text: str, source: str, what: str) -> dict[str, Any]:
     if not text.strip():
         raise TaskError(f"{source}: {what} file is empty")
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -70,7 +89,7 @@ def parse_mapping(text: str, source: str, what: str) -> dict[str, Any]:
     if not isinstance(node, yaml.MappingNode):
         raise TaskError(f"{source}: a {what} file must be a YAML mapping of keys, not a {node.id}")
     try:
-        data = yaml.SafeLoader(text).get_single_data()
+        data = SafeLoader(text).get_single_data()
     except yaml.YAMLError as exc:
         raise TaskError(f"{source}: unparsable YAML: {str(exc).splitlines()[0]}") from None
     for key in data:

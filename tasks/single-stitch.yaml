@@ -23,5 +23,5 @@ damping:
   p_s: 5.0e-6           # threshold on p = |det J| (eq. 22); ordinary poses here have p ~ 5e-5
 motion:
   waypoints: 400
-  stitch_duration_s: 6.0
+  stitch_duration_s: 10.0    # slow enough for the 0.2 N m wrist drives to beat 0.5 N m s/rad of damping
   rate_hz: 1000

@@ -171,3 +171,22 @@ def test_schema_is_json_with_the_fixed_keys():
     assert {"k1", "k2"} <= set(defs["Gains"]["properties"])
     assert {"sigma0", "p_s"} <= set(defs["Damping"]["properties"])
     assert "radius" in defs["Needle"]["properties"] and "normal" in defs["Tissue"]["properties"]
+
+
+def test_exponent_numbers_without_a_sign_are_numbers(tmp_path):
+    """`kp: 1e4` and `4.0e4` read as numbers (YAML 1.2), not as strings that fail validation."""
+    from suturecli.task import load_task
+
+    text = default_task_path().read_text() + "sim:\n  kp: [9e2, 9e2, 9e2, 9e2, 9e2, 4.0e4, 4e4, 4e4]\n  kd: 6e1\n"
+    path = tmp_path / "t.yaml"
+    path.write_text(text)
+    sim = load_task(path).task.sim
+    assert sim.kp == [900.0] * 5 + [40000.0] * 3 and sim.kd == 60.0
+
+
+def test_a_wrong_element_in_a_gain_list_is_named(tmp_path):
+    """A non-number inside a per-joint gain list is reported at its index, not as 'got list'."""
+    text = default_task_path().read_text() + "sim:\n  kp: [900, 900, fast, 900, 900, 900, 900, 900]\n"
+    path = tmp_path / "t.yaml"
+    path.write_text(text)
+    _assert_one_line_error(runner.invoke(app, ["check", str(path)]), "sim.kp[2]: expected a number, got str")
