@@ -32,7 +32,7 @@ servo:
   max_speed_rad_s: 6.0        # disc speed limit the drives are set to
   grip_jaw_rad: -0.35         # jaw held 20 deg squeezed past closed: a firm needle grip (dVRK range -40..80 deg)
   registers:
-    enable: 0                 # holding register, 1 = enabled
+    enable: 0                 # holding register, 1 = follow the target, 0 = stop and hold where it is
     target: 1                 # holding 1-2, int32 counts, high word first
     actual: 0                 # input 0-1, int32 counts, high word first
     status: 2                 # input 2, bit field

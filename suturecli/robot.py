@@ -47,7 +47,7 @@ class TmSection(_Section):
 class ServoRegisters(_Section):
     """Per-drive Modbus register map (0-based): the same on each of the four disc drives."""
 
-    enable: int = Field(default=0, ge=0, le=65535, description="holding register, 1 = enabled")
+    enable: int = Field(default=0, ge=0, le=65535, description="holding register, 1 = follow target, 0 = hold")
     target: int = Field(default=1, ge=0, le=65534, description="holding registers, int32 counts, high word first")
     actual: int = Field(default=0, ge=0, le=65534, description="input registers, int32 counts, high word first")
     status: int = Field(default=2, ge=0, le=65535, description="input register, bit field")

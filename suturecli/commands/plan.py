@@ -61,7 +61,7 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True)
 def plan(
     task: Annotated[Path, typer.Argument(help="Task YAML file.", show_default=False)],
     out: Annotated[
-        Path | None, typer.Option("--out", help="Output folder [default: ./suture-out/<task name>/].")
+        Path | None, typer.Option("--out", help="Output folder (default: ./suture-out/<task name>/).")
     ] = None,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the PNG figures.")] = False,
 ) -> None:

@@ -1,0 +1,116 @@
+"""Measure `suture run` against the loopback emulator: the nominal run and every fault kind.
+
+Usage: python benchmarks/run_emulator.py [--speed 1.0] [--fault-at 1.0] [--out DIR] [--skip-nominal]
+
+Starts an Emulator on 127.0.0.1 (free ports) in this process, runs the real CLI in a subprocess and
+compares the emulator's record (what it executed) with the plan. Prints one JSON document.
+Only 127.0.0.1 is ever contacted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from suturecli.hardware.emulator import FAULT_KINDS, Emulator, Fault
+from suturecli.kinematics import Kinematics, rcm_distance
+from suturecli.planner import plan_task
+from suturecli.resources import default_task_path
+from suturecli.task import load_task
+
+SUTURE = str(Path(sys.executable).with_name("suture"))
+
+
+def run_cli(emu: Emulator, task: Path, out: Path) -> subprocess.CompletedProcess:
+    cmd = [SUTURE, "run", str(task), "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port), "--modbus-port",
+           str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes", "--out", str(out)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+
+
+def record_vs_plan(plan, record: Path, t0: float) -> dict:
+    """Tip and RCM error of the executed record over the path, the plan sampled at (t - t0)."""
+    data = np.loadtxt(record, delimiter=",", skiprows=1)
+    T = float(plan.t[-1] - plan.t[0])
+    rows = data[(data[:, 0] >= t0) & (data[:, 0] <= t0 + T)]
+    kin = Kinematics(plan.robot)
+    tip_err, rcm = [], []
+    for r in rows:
+        pose = kin.pose(r[1:9])
+        tip = pose.p_base_jaw + pose.R_base_jaw @ plan.tip_in_jaw
+        tp = r[0] - t0
+        tip_d = np.array([np.interp(tp, plan.t - plan.t[0], plan.tip_d[:, k]) for k in range(3)])
+        tip_err.append(np.linalg.norm(tip - tip_d))
+        rcm.append(rcm_distance(pose.p_base_P, pose.p_base_tool, plan.trocar))
+    return {"record_rows_on_path": len(rows), "record_tip_error_max_m": float(max(tip_err)),
+            "record_tip_error_rms_m": float(np.sqrt(np.mean(np.square(tip_err)))),
+            "record_rcm_error_max_m": float(max(rcm))}
+
+
+def nominal(plan, task: Path, speed: float, work: Path) -> dict:
+    rec = work / "nominal-record.csv"
+    with Emulator(plan.robot, speed=speed, record=rec) as emu:
+        t = time.perf_counter()
+        proc = run_cli(emu, task, work / "nominal")
+        wall = time.perf_counter() - t
+        pvt = [ts for ts, kind in emu.motion.started if kind == "pvt"]
+    summary = json.loads((work / "nominal" / "summary.json").read_text())
+    out = {"exit_code": proc.returncode, "wall_s": wall, "completed": summary["completed"],
+           "feedback_rcm_error_max_m": summary["rcm_error_max_m"], "feedback_tip_error_max_m": summary["tip_error_max_m"],
+           "feedback_rate_hz": summary["feedback_rate_hz"], "stderr": proc.stderr.strip()}
+    if pvt:
+        out.update(record_vs_plan(plan, rec, pvt[0]))
+    return out
+
+
+def fault_run(plan, task: Path, kind: str, at_s: float, speed: float, work: Path) -> dict:
+    rec = work / f"{kind}-record.csv"
+    with Emulator(plan.robot, speed=speed, record=rec, faults=[Fault(kind, at_s)]) as emu:
+        emu.set_joints_rad(plan.q[0])  # docked at the start pose: the motion that starts is the path
+        proc = run_cli(emu, task, work / kind)
+        events = list(emu.events)
+    t_fault = next(t for t, e in events if e.startswith("fault"))
+    stops = [t for t, e in events if e.startswith("stop")]
+    data = np.loadtxt(rec, delimiter=",", skiprows=1)
+    log = np.genfromtxt(work / kind / "run.csv", delimiter=",", names=True)
+    out = {"exit_code": proc.returncode, "stderr_lines": len(proc.stderr.strip().splitlines()),
+           "stderr": proc.stderr.strip(), "fault_t_s": t_fault}
+    if stops:
+        t_stop = stops[0]
+        after = data[data[:, 0] > t_stop]
+        out.update({
+            "stop_t_s": t_stop,
+            "fault_to_stop_wall_ms": (t_stop - t_fault) / speed * 1e3,
+            "record_motion_after_stop_rad": float(np.max(np.abs(after[:, 1:9] - after[0, 1:9]))) if len(after) else 0.0,
+            "record_rows_after_stop": len(after),
+            "log_rows": len(log),
+        })
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--fault-at", type=float, default=1.0)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--skip-nominal", action="store_true")
+    args = ap.parse_args()
+    work = args.out or Path(tempfile.mkdtemp(prefix="suture-bench-"))
+    work.mkdir(parents=True, exist_ok=True)
+    task = default_task_path()
+    plan = plan_task(load_task(task))
+    result = {"speed": args.speed, "out": str(work)}
+    if not args.skip_nominal:
+        result["nominal"] = nominal(plan, task, args.speed, work)
+    result["faults"] = {k: fault_run(plan, task, k, args.fault_at, args.speed, work) for k in FAULT_KINDS}
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

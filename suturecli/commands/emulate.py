@@ -1,0 +1,53 @@
+"""`suture emulate`: a loopback TM5-700 + EndoWrist servo emulator, served until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .common import handle_errors
+
+
+@handle_errors
+def emulate(
+    host: Annotated[str, typer.Option("--host", help="Address to listen on.")] = "127.0.0.1",
+    tm_port: Annotated[int, typer.Option("--tm-port", help="Listen-node port (0 = any free port).")] = 5890,
+    modbus_port: Annotated[int, typer.Option("--modbus-port", help="TM Modbus TCP port.")] = 1502,
+    servo_port: Annotated[int, typer.Option("--servo-port", help="Servo Modbus TCP port.")] = 1503,
+    record: Annotated[Path | None, typer.Option("--record", help="Write executed joints: CSV t_s,q1..q8 in rad.")] = None,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option("--fault", help="KIND@SECONDS of emulated time after the first motion starts (repeatable); KIND: estop, drop, stall, servo, garble."),
+    ] = None,
+    speed: Annotated[float, typer.Option("--speed", help="Emulated time per wall-clock time.")] = 1.0,
+    robot: Annotated[str, typer.Option("--robot", help="Robot name or robot YAML.")] = "tm5-700-lnd",
+) -> None:
+    """Serve a loopback TM5-700 and servo emulator. Example: suture emulate --record rec.csv --fault estop@2"""
+    from ..hardware.emulator import Emulator, parse_fault
+
+    faults = tuple(parse_fault(f) for f in (fault or []))
+    emu = Emulator(robot, host=host, tm_port=tm_port, modbus_port=modbus_port, servo_port=servo_port,
+                   speed=speed, record=record, faults=faults)
+    done = threading.Event()
+
+    def _stop(signum: int, frame: Any) -> None:
+        done.set()
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        emu.start()
+        typer.echo(
+            f"emulating {emu.robot.name} on {host}: listen node :{emu.tm_port}, Modbus :{emu.modbus_port}, "
+            f"servos :{emu.servo_port} (speed {speed:g}x); Ctrl-C to stop"
+        )
+        while not done.wait(0.2):
+            pass
+    finally:
+        emu.stop()
+        for s, h in old.items():
+            signal.signal(s, h)
+    typer.echo("emulator stopped")

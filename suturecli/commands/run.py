@@ -1,0 +1,110 @@
+"""`suture run`: execute a task on the TM5-700 and the EndoWrist servos under the safety supervisor."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .common import handle_errors, output_dir
+
+
+def _summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
+    from ..evaluate import check_acceptance, evaluate_motion
+    from ..kinematics import Kinematics
+
+    lim = plan.loaded.task.run.limits
+    summary: dict[str, Any] = {"task": plan.loaded.name, "command": "run"}
+    failures: list[str] = []
+    if len(outcome.path_t) >= 2:
+        metrics, _, _ = evaluate_motion(plan, Kinematics(plan.robot), outcome.path_t, outcome.path_q)
+        summary.update(metrics)
+        failures = check_acceptance(metrics, {"tip_error_m": lim.accept_tip_error_m, "rcm_error_m": lim.accept_rcm_error_m})
+    b = outcome.breach
+    if b is not None:
+        failures.append(f"stopped: {b.detail}")
+    summary.update({
+        "completed": outcome.completed,
+        "ok": outcome.completed and not failures,
+        "failures": failures,
+        "stop_cause": b.cause if b else None,
+        "stop_detail": b.detail if b else None,
+        "stop_time_s": outcome.stop_t_s,
+        "stop_plan_time_s": outcome.stop_plan_t_s,
+        "stop_actions": outcome.stop_notes,
+        "feedback_rate_hz": outcome.feedback_rate_hz,
+        "robot": f"{ep.host}:{ep.tm_port}",
+        "robot_modbus": f"{ep.host}:{ep.modbus_port}",
+        "servo": ep.servo,
+    })
+    return summary
+
+
+def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt  # the run loop turns it into a stop of the robot
+
+
+@handle_errors
+def run(
+    task: Annotated[Path, typer.Argument(help="Task YAML file.", show_default=False)],
+    robot: Annotated[str, typer.Option("--robot", help="Robot controller host (TM5-700).", show_default=False)],
+    tm_port: Annotated[int | None, typer.Option("--tm-port", help="Listen-node port (default: robot file, 5890).")] = None,
+    modbus_port: Annotated[
+        int | None, typer.Option("--modbus-port", help="Modbus TCP port (default: robot file, 502).")
+    ] = None,
+    servo: Annotated[
+        str | None, typer.Option("--servo", help="Servo drives: HOST:PORT (Modbus TCP) or /dev/ttyX (RTU) (default: ROBOT:502).")
+    ] = None,
+    yes: Annotated[bool, typer.Option("--yes", help="Do not ask for confirmation before moving.")] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default: ./suture-out/<task name>/).")] = None,
+) -> None:
+    """Execute a task on the robot under the safety supervisor. Example: suture run tasks/single-stitch.yaml --robot 127.0.0.1 --tm-port 5890 --modbus-port 1502 --servo 127.0.0.1:1503"""
+    from ..errors import HardwareError, LimitsExceeded, TaskError
+    from ..hardware.executor import LOG_HEADER, Endpoints, execute
+    from ..hardware.servo import check_servo_spec
+    from ..hardware.stream import build_program
+    from ..outputs import RowWriter, write_summary
+    from ..planner import plan_task
+    from ..report import print_summary
+    from ..task import load_task
+
+    loaded = load_task(task)
+    plan = plan_task(loaded)
+    program = build_program(plan)  # TM and servo limits: exit 2 before any connection
+    tm = plan.robot.config.tm
+    ep = Endpoints(robot, tm_port or tm.listen_port, modbus_port or tm.modbus_port,
+                   servo or f"{robot}:{plan.robot.config.servo.port}")
+    check_servo_spec(ep.servo)
+    folder = output_dir(out, loaded.name)
+
+    def confirm(text: str) -> bool:
+        typer.echo(text)
+        return True if yes else typer.confirm("Move the robot now?", default=False)
+
+    try:
+        log = RowWriter(folder / "run.csv", LOG_HEADER)
+    except OSError as exc:
+        raise TaskError(f"--out: cannot write {folder / 'run.csv'} ({exc.strerror})") from None
+    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    try:
+        with log:
+            outcome = execute(plan, program, ep, log, confirm)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    summary = _summary(plan, outcome, ep)
+    write_summary(folder / "summary.json", summary)
+    if len(outcome.path_t) >= 2:
+        from ..hardware.run_figures import run_figures
+
+        run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error, folder)
+    summary["out_dir"] = str(folder)
+    if outcome.breach is not None:
+        b = outcome.breach
+        raise HardwareError(
+            f"safety stop at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): {b.detail}"
+        )
+    print_summary(summary, title=f"run: {summary['task']}")
+    if not summary["ok"]:
+        raise LimitsExceeded("run outside acceptance limits: " + "; ".join(summary["failures"]))

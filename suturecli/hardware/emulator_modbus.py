@@ -1,0 +1,167 @@
+"""Register maps of the emulator's two Modbus servers (TM state table and the disc drives), as pymodbus devices.
+
+pymodbus does the Modbus framing and addressing; an `action` hook fills the registers from the
+emulator's state on every read and takes the writes (stop coil, servo enable and targets).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..robot import ServoSection
+from . import tm_state as tm
+from .registers import floats_to_registers, int32_to_registers, registers_to_int32
+
+FC_READ_COILS, FC_READ_DI, FC_READ_HR, FC_READ_IR = 1, 2, 3, 4
+FC_WRITES = (5, 6, 15, 16)
+
+
+@dataclass
+class TmTable:
+    """What the TM's Modbus table shows: SI values, converted to deg/mm here at the protocol edge."""
+
+    joints_rad: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    speeds_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    flange_pose: np.ndarray = field(default_factory=lambda: np.zeros(6))  # x, y, z [m], Rx, Ry, Rz [rad]
+    error: bool = False
+    project_running: bool = True
+    estop: bool = False
+    last_error_code: int = 0
+
+    def input_registers(self) -> dict[int, int]:
+        """Address -> value of every input register the table defines."""
+        pose = np.concatenate([self.flange_pose[:3] * 1e3, np.degrees(self.flange_pose[3:])])
+        out: dict[int, int] = {}
+        for base, values in (
+            (tm.REG_FLANGE_POSE, pose),
+            (tm.REG_JOINT_ANGLES, np.degrees(self.joints_rad)),
+            (tm.REG_TCP_POSE, pose),
+            (tm.REG_JOINT_SPEEDS, np.degrees(self.speeds_rad_s)),
+        ):
+            for i, r in enumerate(floats_to_registers(values)):
+                out[base + i] = r
+        for i, r in enumerate(int32_to_registers(int(self.last_error_code))):
+            out[tm.REG_LAST_ERROR + i] = r
+        return out
+
+    def discrete_inputs(self) -> dict[int, bool]:
+        return {
+            tm.DI_ERROR: self.error,
+            tm.DI_PROJECT_RUNNING: self.project_running,
+            tm.DI_PROJECT_PAUSED: False,
+            tm.DI_ESTOP: self.estop,
+        }
+
+
+def _fill_words(regs: list[int], start: int, values: dict[int, int]) -> None:
+    for addr, v in values.items():
+        i = addr - start
+        if 0 <= i < len(regs):
+            regs[i] = v
+
+
+def _fill_bits(regs: list[int], start_word: int, bits: dict[int, bool]) -> None:
+    # Bit blocks hold 16 bits per register, bit 0 first; start_word is the block's first register.
+    for addr, on in bits.items():
+        i = addr // 16 - start_word
+        if 0 <= i < len(regs):
+            mask = 1 << (addr % 16)
+            regs[i] = (regs[i] | mask) if on else (regs[i] & ~mask)
+
+
+def tm_device(unit: int, table: Callable[[], TmTable], on_coil: Callable[[int, bool], None]) -> Any:
+    """A pymodbus device with the TM's state table; `table()` gives the current (or frozen) values."""
+    from pymodbus.simulator import DataType, SimData, SimDevice
+
+    async def action(fc: int, start: int, address: int, count: int, regs: list[int], values: Any) -> None:
+        if fc in FC_WRITES and values is not None:
+            for i, v in enumerate(values):
+                on_coil(address + i, bool(v))
+        elif fc == FC_READ_IR:
+            _fill_words(regs, start, table().input_registers())
+        elif fc == FC_READ_DI:
+            _fill_bits(regs, start, table().discrete_inputs())
+
+    bits = DataType.BITS
+    words = DataType.REGISTERS
+    return SimDevice(
+        unit,
+        simdata=(
+            [SimData(tm.COIL_PLAY_PAUSE, count=2, values=False, datatype=bits)],
+            [SimData(7200, count=16, values=False, datatype=bits)],
+            [SimData(9000, count=1000, values=0, datatype=words)],
+            [
+                SimData(tm.REG_FLANGE_POSE, count=36, values=0, datatype=words),
+                SimData(tm.REG_LAST_ERROR, count=2, values=0, datatype=words),
+                SimData(tm.REG_JOINT_SPEEDS, count=12, values=0, datatype=words),
+            ],
+        ),
+        action=action,
+    )
+
+
+@dataclass
+class DiscDrive:
+    """One emulated disc drive: counts it is told and counts it reports."""
+
+    enabled: bool = False
+    target_counts: int = 0
+    actual_counts: float = 0.0
+    fault: bool = False
+    holding: dict[int, int] = field(default_factory=dict)
+
+    def step(self, dt_s: float, max_counts_per_s: float) -> None:
+        """Move toward the target at the drive's speed limit (holds where it is while disabled or faulted)."""
+        if not self.enabled or self.fault:
+            return
+        err = self.target_counts - self.actual_counts
+        self.actual_counts += float(np.clip(err, -max_counts_per_s * dt_s, max_counts_per_s * dt_s))
+
+
+def servo_devices(cfg: ServoSection, drives: list[DiscDrive], frozen: Callable[[int], int | None]) -> list[Any]:
+    """Four pymodbus devices (unit ids from the robot file) with the servo register map.
+
+    `frozen(i)` gives the count drive i shows while feedback is stalled (None: live).
+    """
+    from pymodbus.simulator import DataType, SimData, SimDevice
+
+    r = cfg.registers
+    n_hold = max(r.enable, r.target + 1) + 1
+    n_in = max(r.actual + 1, r.status) + 1
+
+    async def action(i: int, fc: int, start: int, address: int, count: int, regs: list[int], values: Any) -> None:
+        d = drives[i]
+        if fc in FC_WRITES and values is not None:
+            for k, v in enumerate(values):
+                d.holding[address + k] = int(v)
+            d.enabled = bool(d.holding.get(r.enable, 0))
+            d.target_counts = registers_to_int32([d.holding.get(r.target, 0), d.holding.get(r.target + 1, 0)])
+        elif fc == FC_READ_IR:
+            shown = frozen(i)
+            counts = round(d.actual_counts) if shown is None else shown
+            words = dict(enumerate(int32_to_registers(counts), start=r.actual))
+            words[r.status] = r.fault_mask if d.fault else 0
+            _fill_words(regs, start, words)
+        elif fc == FC_READ_HR:
+            _fill_words(regs, start, d.holding)
+
+    devices = []
+    for i, unit in enumerate(cfg.units):
+        devices.append(
+            SimDevice(
+                unit,
+                simdata=(
+                    [SimData(0, count=16, values=False, datatype=DataType.BITS)],
+                    [SimData(0, count=16, values=False, datatype=DataType.BITS)],
+                    [SimData(0, count=n_hold, values=0, datatype=DataType.REGISTERS)],
+                    [SimData(0, count=n_in, values=0, datatype=DataType.REGISTERS)],
+                ),
+                action=functools.partial(action, i),
+            )
+        )
+    return devices

@@ -1,0 +1,267 @@
+"""`suture run` on hardware: connect, confirm, approach, stream PVT, keep the servos in step, supervise.
+
+Every feedback sample goes to the log as it arrives. Any breach stops the arm (priority
+StopAndClearBuffer, then a fresh socket, then the Modbus stop coil) and holds the servos at once.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from ..errors import HardwareError, TaskError
+from ..kinematics import Kinematics, rcm_distance
+from ..outputs import JOINT_COLUMNS, TIP_COLUMNS, RowWriter
+from .links import Endpoints, Links
+from .progress import ProgressTracker
+from .registers import registers_to_floats
+from .servo import Coupling
+from .stopping import emergency_stop, signals_held
+from .stream import RunProgram
+from .supervisor import Breach, Feedback, Supervisor
+from .tm_script import ptp_joint_line, pvt_lines, queue_tag_line
+
+if TYPE_CHECKING:
+    from ..planner import Plan
+
+TAG_APPROACH, TAG_PATH = 1, 2
+HEARTBEAT_S = 0.02  # TMSTA 00 link check period while moving
+START_TIMEOUT_S = 1.0  # the arm must start moving this soon after the trajectory is accepted
+AT_START_RAD = 1e-3  # within this of the start pose the approach is skipped
+DISC_AT_START_RAD = 5e-3
+END_TOLERANCE_S = 0.05  # where the path ends the arm barely moves, so progress is only known this well
+LOG_HEADER = ["t_s", "phase", "plan_t_s", *JOINT_COLUMNS, *TIP_COLUMNS, "tip_error_m", "rcm_error_m",
+              "feedback_age_s", "robot_error", "estop", "servo_fault"]
+PHASE_APPROACH, PHASE_PATH = 0, 1
+
+
+class RunOutcome(NamedTuple):
+    """What happened: completed or the breach, when, and the path samples for the summary."""
+
+    completed: bool
+    breach: Breach | None
+    stop_t_s: float | None
+    stop_plan_t_s: float | None
+    stop_notes: list[str]
+    path_t: np.ndarray  # plan time of each path sample [s]
+    path_q: np.ndarray  # (K, 8) measured joints [rad]
+    wall_t: np.ndarray
+    tip_error: np.ndarray
+    rcm_error: np.ndarray
+    feedback_rate_hz: float
+
+
+@dataclass
+class _Run:
+    """Mutable state of one run (one thread)."""
+
+    plan: Plan
+    program: RunProgram
+    links: Links
+    log: RowWriter
+    kin: Kinematics
+    coupling: Coupling
+    supervisor: Supervisor
+    t0: float = field(default_factory=time.monotonic)
+    last_regs: list[int] | None = None
+    last_change: float = 0.0
+    moved: bool = False
+    last_heartbeat: float = 0.0
+    rows: list[tuple] = field(default_factory=list)
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+
+def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, speed_fraction: float) -> str:
+    """The text shown before asking for confirmation."""
+    far = float(np.max(np.abs(q_now - program.q_start[:6])))
+    lines = [
+        (
+            f"task {plan.loaded.name}: {len(plan.loaded.task.stitches)} stitch(es), {program.duration_s:.2f} s of "
+            f"motion, {len(program.pvt_t)} PVT points of {program.pvt_dt[0] * 1e3:.1f} ms"
+        ),
+        f"robot {ep.host} (listen node :{ep.tm_port}, Modbus :{ep.modbus_port}); servos {ep.servo}",
+        "start pose q1..q6 [deg]: " + ", ".join(f"{v:.2f}" for v in np.degrees(program.q_start[:6])),
+        (
+            f"approach: {math.degrees(far):.1f} deg largest joint move at {speed_fraction * 100:.0f} % speed"
+            if far > AT_START_RAD
+            else "approach: already at the start pose"
+        ),
+        f"peak joint speed {np.max(np.abs(program.pvt_qd) / plan.robot.limits.velocity[:6]) * 100:.0f} % of the TM limit",
+    ]
+    return "\n".join(lines)
+
+
+def _sample(run: _Run, phase: int, s_hint: float | None, tracker: ProgressTracker | None) -> tuple:
+    """Read the arm and the servos once; log the row; return (feedback, s, q8, t_read)."""
+    links = run.links
+    t_read = run.now()
+    regs = links.state.read_joint_registers()
+    status = links.state.read_status()
+    servo = links.servo.read_state()
+    links.listen.poll(0.0)
+    if regs != run.last_regs:
+        if run.last_regs is not None:
+            run.moved = run.moved or phase == PHASE_PATH
+        run.last_regs, run.last_change = regs, t_read
+    q_arm = np.radians(registers_to_floats(regs, 6, f"TM Modbus {links.state.endpoint}"))
+    wrist = run.coupling.discs_to_joints(servo.discs_rad)[0, 1:3]
+    q = np.concatenate([q_arm, wrist])
+    pose = run.kin.pose(q)
+    tip = pose.p_base_jaw + pose.R_base_jaw @ run.plan.tip_in_jaw
+    rcm = rcm_distance(pose.p_base_P, pose.p_base_tool, run.plan.trocar)
+    s = tracker.update(q_arm, t_read) if tracker is not None else (s_hint or 0.0)
+    t_plan = run.plan.t - run.plan.t[0]
+    tip_d = np.array([np.interp(s, t_plan, run.plan.tip_d[:, k]) for k in range(3)])
+    tip_err = float(np.linalg.norm(tip - tip_d))
+    age = t_read - run.last_change
+    fb = Feedback(tip_err, rcm, age, status, servo.faults)
+    run.log.write([t_read, phase, s, *q, *tip, tip_err, rcm, age, status.error, status.estop, any(servo.faults)])
+    if phase == PHASE_PATH:
+        run.rows.append((s, q, t_read, tip_err, rcm))
+    return fb, s, q, t_read
+
+
+def _heartbeat(run: _Run) -> Breach | None:
+    lst = run.links.listen
+    for answer in lst.take_status():
+        if answer.startswith("00,false"):
+            return Breach("project_stopped", f"robot left its listen node ({lst.endpoint} TMSTA 00 false)")
+    t = run.now()
+    if t - run.last_heartbeat >= HEARTBEAT_S:
+        lst.send_heartbeat()
+        run.last_heartbeat = t
+    silent = time.monotonic() - lst.last_rx
+    if lst.last_rx and silent > max(run.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S):
+        return Breach("link", f"listen node {lst.endpoint} silent for {silent * 1e3:.0f} ms")
+    return None
+
+
+def _approach(run: _Run, speed_fraction: float, q_now: np.ndarray, discs_now: np.ndarray) -> Breach | None:
+    """Arm by PTP, discs by a ramped target, both at `speed_fraction` of their limits, to the start pose."""
+    prog, links = run.program, run.links
+    arm_far = float(np.max(np.abs(q_now - prog.q_start[:6]))) > AT_START_RAD
+    if arm_far:
+        links.listen.send_script([ptp_joint_line(prog.q_start[:6], speed_fraction), queue_tag_line(TAG_APPROACH)])
+    vmax = run.plan.robot.limits.velocity[:6]
+    disc_speed = speed_fraction * links.servo_cfg.max_speed_rad_s
+    expect = 1.875 * float(np.max(np.abs(q_now - prog.q_start[:6]) / (speed_fraction * vmax)))
+    disc_time = float(np.max(np.abs(discs_now - prog.discs[0]))) / disc_speed
+    limit_s = 2.0 * max(expect, disc_time) + 5.0
+    deadline = run.now() + limit_s
+    target, t_last = discs_now.astype(float).copy(), run.now()
+    while True:
+        fb, _, _, _ = _sample(run, PHASE_APPROACH, 0.0, None)
+        breach = run.supervisor.check(fb, on_path=False) or _heartbeat(run)
+        if breach:
+            return breach
+        t = run.now()
+        step = disc_speed * (t - t_last)
+        target += np.clip(prog.discs[0] - target, -step, step)
+        t_last = t
+        links.servo.write_targets(target)
+        arm_done = (not arm_far) or TAG_APPROACH in links.listen.tags_reached
+        discs = links.servo.read_state().discs_rad
+        if arm_done and float(np.max(np.abs(discs - prog.discs[0]))) < DISC_AT_START_RAD:
+            return None
+        if t > deadline:
+            return Breach("approach_timeout", f"start pose not reached within {limit_s:.1f} s")
+        time.sleep(0.002)
+
+
+def _follow(run: _Run) -> tuple[bool, Breach | None]:
+    """Stream the path and supervise it until done (True) or a breach."""
+    prog, links = run.program, run.links
+    lines = pvt_lines(prog.pvt_q, prog.pvt_qd, prog.pvt_dt, run.plan.robot.config.tm.pvt_dt_unit)
+    tracker = ProgressTracker(run.plan.t - run.plan.t[0], run.plan.q[:, :6])
+    t_plan = run.plan.t - run.plan.t[0]
+    links.listen.send_script(lines + [queue_tag_line(TAG_PATH)], timeout_s=2.0)
+    accepted = run.now()
+    run.last_change, run.moved = accepted, False
+    period = 0.0
+    while True:
+        fb, s, _, t_read = _sample(run, PHASE_PATH, None, tracker)
+        done = TAG_PATH in links.listen.tags_reached  # the robot says every PVT point is executed
+        if done or not run.moved:
+            fb = fb._replace(feedback_age_s=0.0)  # standing still is expected before the start and at the end
+        if not run.moved and run.now() - accepted > START_TIMEOUT_S:
+            return False, Breach("feedback_stale", f"arm did not start {START_TIMEOUT_S:g} s after the trajectory was accepted")
+        breach = run.supervisor.check(fb, on_path=True) or _heartbeat(run)
+        if breach:
+            return False, breach
+        if done:
+            links.servo.write_targets(prog.discs[-1])
+            if s < prog.duration_s - END_TOLERANCE_S:
+                return False, Breach("link", f"robot reports the trajectory done at plan t = {s:.3f} s of {prog.duration_s:.3f} s")
+            return True, None
+        lead = tracker.rate() * (run.now() - t_read + 0.5 * period)
+        s_cmd = min(s + lead, prog.duration_s)
+        links.servo.write_targets(np.array([np.interp(s_cmd, t_plan, prog.discs[:, k]) for k in range(4)]))
+        period = 0.8 * period + 0.2 * (run.now() - t_read)
+
+
+def execute(
+    plan: Plan, program: RunProgram, ep: Endpoints, log: RowWriter, confirm: Callable[[str], bool]
+) -> RunOutcome:
+    """Run a checked program on the robot at `ep`; stop on any breach. Connection failures raise HardwareError."""
+    robot = plan.robot
+    cfg = robot.config
+    task_run = plan.loaded.task.run
+    links = Links(ep, cfg.servo, cfg.tm.modbus_unit, read_timeout_s=min(0.5, task_run.limits.feedback_age_s))
+    try:
+        links.connect()
+        breach = Supervisor(task_run.limits).check(
+            Feedback(0.0, 0.0, 0.0, links.state.read_status(), (False,) * 4), on_path=False
+        )
+        if breach is not None:
+            raise HardwareError(f"robot {links.state.endpoint} not ready, nothing was moved: {breach.detail}")
+        q_now = links.state.read_joints_rad()
+        servo_state = links.servo.read_state()
+        if any(servo_state.faults):
+            raise HardwareError(f"servo {links.servo.endpoint}: a drive reports a fault before the run")
+        speed_fraction = min(task_run.speed_fraction_approach, cfg.tm.approach_speed_fraction)
+        if not confirm(describe(plan, program, ep, q_now, speed_fraction)):
+            raise TaskError("run not confirmed; nothing was moved")
+        run = _Run(plan, program, links, log, Kinematics(robot), Coupling(cfg.coupling), Supervisor(task_run.limits))
+        return _drive(run, speed_fraction, q_now, servo_state.discs_rad)
+    finally:
+        links.close()
+
+
+def _drive(run: _Run, speed_fraction: float, q_now: np.ndarray, discs_now: np.ndarray) -> RunOutcome:
+    links = run.links
+    completed, breach = False, None
+    try:
+        links.listen.last_rx = time.monotonic()  # link silence counts from here, not from the connect
+        links.servo.enable(True)
+        breach = _approach(run, speed_fraction, q_now, discs_now)
+        if breach is None:
+            completed, breach = _follow(run)
+    except HardwareError as exc:
+        breach = Breach("link", str(exc))
+    except KeyboardInterrupt:
+        breach = Breach("interrupted", "interrupted by the operator")
+    stop_t = stop_s = None
+    notes: list[str] = []
+    if breach is not None:
+        stop_t = run.now()
+        with signals_held():
+            notes = emergency_stop(links)
+        stop_s = run.rows[-1][0] if run.rows else 0.0
+    return _outcome(run, completed, breach, stop_t, stop_s, notes)
+
+
+def _outcome(run: _Run, completed: bool, breach, stop_t, stop_s, notes) -> RunOutcome:
+    rows = run.rows
+    if rows:
+        s, q, w, te, re = (np.array([r[i] for r in rows]) for i in range(5))
+    else:
+        s, q, w, te, re = np.zeros(0), np.zeros((0, 8)), np.zeros(0), np.zeros(0), np.zeros(0)
+    rate = (len(w) - 1) / (w[-1] - w[0]) if len(w) > 1 and w[-1] > w[0] else 0.0
+    return RunOutcome(completed, breach, stop_t, stop_s, notes, s, q.reshape(-1, 8), w, te, re, rate)

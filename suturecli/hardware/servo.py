@@ -1,0 +1,170 @@
+"""EndoWrist disc servos: the joint-to-disc coupling, counts, and a Modbus client for the four drives.
+
+Discs a4..a7 drive roll, pitch and the two blades (REFERENCE.md section 2). Joint 6 of the arm rolls
+the whole instrument, so the roll disc is held at zero; q7 = wrist pitch, q8 = wrist yaw, and the jaw
+is held at the robot file's grip angle.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import InfeasibleError, TaskError
+from ..robot import CouplingSection, ServoSection
+from .modbus_link import ModbusLink
+from .registers import int32_to_registers, registers_to_int32
+
+DISC_NAMES = ("roll disc a4", "pitch disc a5", "blade disc a6", "blade disc a7")
+
+
+class Coupling:
+    """a = M (roll, pitch, yaw, jaw) and its exact inverse (so a round trip returns the joints)."""
+
+    def __init__(self, section: CouplingSection) -> None:
+        self.M = np.array(section.joint_to_disc, dtype=float)
+        self.M_inv = np.linalg.inv(self.M)
+
+    def wrist_to_discs(self, pitch: np.ndarray, yaw: np.ndarray, jaw: float) -> np.ndarray:
+        """Disc angles (N, 4) [rad] for wrist angles q7, q8 (N,) [rad], roll 0, jaw held."""
+        pitch = np.atleast_1d(np.asarray(pitch, dtype=float))
+        yaw = np.atleast_1d(np.asarray(yaw, dtype=float))
+        q = np.stack([np.zeros_like(pitch), pitch, yaw, np.full_like(pitch, jaw)], axis=1)
+        return q @ self.M.T
+
+    def discs_to_joints(self, discs: np.ndarray) -> np.ndarray:
+        """(roll, pitch, yaw, jaw) (N, 4) [rad] of disc angles (N, 4) [rad]."""
+        return np.atleast_2d(np.asarray(discs, dtype=float)) @ self.M_inv.T
+
+
+class CountScale(NamedTuple):
+    """Encoder scale of the drives: counts = zero + round(angle * counts_per_rad)."""
+
+    counts_per_rad: float
+    zero: np.ndarray  # (4,) counts at disc angle 0
+
+    @classmethod
+    def of(cls, servo: ServoSection) -> CountScale:
+        return cls(float(servo.counts_per_rad), np.array(servo.zero_counts, dtype=np.int64))
+
+    def to_counts(self, discs_rad: np.ndarray) -> np.ndarray:
+        """Integer counts (4,) of disc angles (4,) [rad]."""
+        return self.zero + np.rint(np.asarray(discs_rad, dtype=float) * self.counts_per_rad).astype(np.int64)
+
+    def to_rad(self, counts: np.ndarray) -> np.ndarray:
+        """Disc angles (4,) [rad] of counts (4,)."""
+        return (np.asarray(counts, dtype=np.int64) - self.zero) / self.counts_per_rad
+
+
+def check_disc_path(discs: np.ndarray, t: np.ndarray, servo: ServoSection) -> None:
+    """Raise InfeasibleError naming the disc, time and value if a disc path leaves travel or speed limits."""
+    lim = servo.disc_limit_rad
+    k, j = np.unravel_index(int(np.argmax(np.abs(discs))), discs.shape)
+    if abs(discs[k, j]) > lim:
+        raise InfeasibleError(
+            f"servo: {DISC_NAMES[j]} needs {math.degrees(discs[k, j]):.1f} deg at t = {t[k]:.3f} s, beyond "
+            f"servo.disc_limit_rad +-{math.degrees(lim):.1f} deg"
+        )
+    if len(t) > 1:
+        speed = np.abs(np.diff(discs, axis=0)) / np.diff(t)[:, None]
+        k, j = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        if speed[k, j] > servo.max_speed_rad_s:
+            raise InfeasibleError(
+                f"servo: {DISC_NAMES[j]} needs {speed[k, j]:.2f} rad/s at t = {t[k]:.3f} s, above "
+                f"servo.max_speed_rad_s {servo.max_speed_rad_s:g} rad/s"
+            )
+
+
+class ServoState(NamedTuple):
+    """Measured disc angles [rad] and which drives report a fault."""
+
+    discs_rad: np.ndarray
+    faults: tuple[bool, bool, bool, bool]
+
+
+class ServoClient:
+    """The four disc drives over Modbus: enable, target, actual position, fault status."""
+
+    def __init__(self, link: ModbusLink, servo: ServoSection) -> None:
+        self._link = link
+        self.cfg = servo
+        self.scale = CountScale.of(servo)
+
+    @classmethod
+    def open(cls, spec: str, servo: ServoSection) -> ServoClient:
+        """Connect to `HOST:PORT` (Modbus TCP) or a serial device path such as /dev/ttyUSB0 (RTU)."""
+        if is_serial_device(spec):
+            link = ModbusLink.rtu(spec, servo.baudrate, servo.timeout_s, "servo")
+        else:
+            host, port = parse_host_port(spec, servo.port, "--servo")
+            link = ModbusLink.tcp(host, port, servo.timeout_s, "servo")
+        link.connect()
+        client = cls(link, servo)
+        client.read_state()  # a wrong protocol or a missing drive fails here, before any motion
+        return client
+
+    @property
+    def endpoint(self) -> str:
+        return self._link.endpoint
+
+    def enable(self, on: bool = True) -> None:
+        """Let every drive follow its target (on) or stop and hold where it is (off)."""
+        for unit in self.cfg.units:
+            self._link.write_registers(self.cfg.registers.enable, [1 if on else 0], unit)
+
+    def write_targets(self, discs_rad: np.ndarray) -> None:
+        """Command disc angles (4,) [rad]."""
+        counts = self.scale.to_counts(discs_rad)
+        for unit, c in zip(self.cfg.units, counts):
+            self._link.write_registers(self.cfg.registers.target, int32_to_registers(int(c)), unit)
+
+    def read_state(self) -> ServoState:
+        """Actual disc angles and fault flags of the four drives."""
+        regs = self.cfg.registers
+        lo = min(regs.actual, regs.status)
+        n = max(regs.actual + 2, regs.status + 1) - lo
+        counts, faults = [], []
+        for unit in self.cfg.units:
+            block = self._link.read_input(lo, n, unit)
+            counts.append(registers_to_int32(block[regs.actual - lo : regs.actual - lo + 2]))
+            faults.append(bool(block[regs.status - lo] & regs.fault_mask))
+        return ServoState(self.scale.to_rad(np.array(counts)), tuple(faults))  # type: ignore[arg-type]
+
+    def hold(self) -> None:
+        """Stop every disc where it is now (enable := 0).
+
+        Not `target := actual`: with stale feedback that would drive the discs back to an old position.
+        """
+        self.enable(False)
+
+    def close(self) -> None:
+        """Close the link."""
+        self._link.close()
+
+
+def is_serial_device(spec: str) -> bool:
+    """Whether a --servo value names a serial device (RTU) rather than HOST[:PORT] (TCP)."""
+    return spec.startswith("/") or spec.upper().startswith("COM")
+
+
+def check_servo_spec(spec: str) -> None:
+    """Raise TaskError naming --servo if the value is neither a device path nor HOST[:PORT]."""
+    if not is_serial_device(spec):
+        parse_host_port(spec, 502, "--servo")
+
+
+def parse_host_port(spec: str, default_port: int, option: str) -> tuple[str, int]:
+    """Split `HOST[:PORT]`; a malformed spec is a TaskError (bad usage) naming the option."""
+    host, sep, port_text = spec.rpartition(":")
+    if not sep:
+        return spec, default_port
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise TaskError(f"{option}: port {port_text!r} in {spec!r} is not a number") from None
+    if not 1 <= port <= 65535 or not host:
+        raise TaskError(f"{option}: {spec!r} is not HOST:PORT with a port 1..65535")
+    return host, port
+

@@ -1,0 +1,62 @@
+"""The run supervisor: every reason `suture run` stops the robot, checked on each feedback sample."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from ..task import RunLimits
+from .tm_state import TmStatus
+
+
+class Breach(NamedTuple):
+    """Why the run stopped: a short cause key and the one-line detail shown to the user."""
+
+    cause: str  # estop robot_error project_stopped servo_fault feedback_stale rcm tip link approach_timeout interrupted
+    detail: str
+
+
+class Feedback(NamedTuple):
+    """One supervised sample: measured errors and state flags."""
+
+    tip_error_m: float
+    rcm_error_m: float
+    feedback_age_s: float  # wall time since the arm feedback last changed [s]
+    status: TmStatus
+    servo_faults: tuple[bool, bool, bool, bool]
+
+
+class Supervisor:
+    """Checks each sample against the task's `run.limits` and the robot's own flags."""
+
+    def __init__(self, limits: RunLimits) -> None:
+        self.limits = limits
+
+    def check(self, fb: Feedback, on_path: bool) -> Breach | None:
+        """The first breach in this sample, or None; RCM and tip limits apply only on the planned path."""
+        st, lim = fb.status, self.limits
+        if st.estop:
+            return Breach("estop", "robot reports E-stop (Modbus 7208)")
+        if st.error:
+            return Breach("robot_error", f"robot reports an error, code 0x{st.last_error_code:X} (Modbus 7201/7320)")
+        if not st.project_running:
+            return Breach("project_stopped", "robot project stopped (Modbus 7202)")
+        bad = [i for i, f in enumerate(fb.servo_faults) if f]
+        if bad:
+            from .servo import DISC_NAMES
+
+            return Breach("servo_fault", "servo fault on " + ", ".join(DISC_NAMES[i] for i in bad))
+        if on_path and fb.feedback_age_s > lim.feedback_age_s:
+            return Breach(
+                "feedback_stale",
+                f"arm feedback unchanged for {fb.feedback_age_s * 1e3:.0f} ms > run.limits.feedback_age_s "
+                f"{lim.feedback_age_s * 1e3:.0f} ms",
+            )
+        if on_path and fb.rcm_error_m > lim.rcm_error_m:
+            return Breach(
+                "rcm", f"RCM error {fb.rcm_error_m * 1e3:.3f} mm > run.limits.rcm_error_m {lim.rcm_error_m * 1e3:.3f} mm"
+            )
+        if on_path and fb.tip_error_m > lim.tip_error_m:
+            return Breach(
+                "tip", f"tip error {fb.tip_error_m * 1e3:.3f} mm > run.limits.tip_error_m {lim.tip_error_m * 1e3:.3f} mm"
+            )
+        return None

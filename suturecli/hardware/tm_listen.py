@@ -1,0 +1,238 @@
+"""Client of the TMflow listen node: TMSCT scripts, TMSTA queries, queue-tag pushes, CPERR replies.
+
+One socket, used from one thread. Everything the robot sends is parsed by LEN (framing.py) and
+sorted: replies to our scripts by ID, TMSTA answers, unasked queue-tag pushes, CPERR. Any failure is
+a HardwareError naming host:port and the packet.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import time
+from typing import NamedTuple
+
+from ..errors import HardwareError
+from .framing import CPERR_NOT_LISTEN, CPERR_TEXT, BadPacket, PacketParser, encode_packet
+
+
+class ScriptReply(NamedTuple):
+    """The robot's answer to one TMSCT script: OK (queued) or ERROR, with the line numbers it names."""
+
+    ok: bool
+    lines: tuple[int, ...]
+
+
+def parse_tmsct_reply(data: str) -> tuple[str, ScriptReply | None, str]:
+    """Split TMSCT DATA `ID,OK[;L..]` / `ID,ERROR;L..` into (id, reply or None, text)."""
+    sid, _, rest = data.partition(",")
+    word, _, tail = rest.partition(";")
+    if word not in ("OK", "ERROR"):
+        return sid, None, rest  # e.g. the node's entry message (ID 0)
+    lines = tuple(int(x) for x in tail.split(";") if x.strip().isdigit())
+    return sid, ScriptReply(word == "OK", lines), rest
+
+
+class TmListenClient:
+    """Talks to the listen node at host:port (default 5890)."""
+
+    def __init__(self, host: str, port: int = 5890, timeout_s: float = 1.0) -> None:
+        self.host, self.port, self.timeout_s = host, port, timeout_s
+        self._sock: socket.socket | None = None
+        self._parser = PacketParser()
+        self._replies: dict[str, ScriptReply] = {}
+        self._status: list[str] = []
+        self.tags_reached: set[int] = set()
+        self.node_message: str | None = None
+        self._errors: list[str] = []
+        self._next_id = 1
+        self.last_rx = 0.0
+        self._closed = False
+        self._good = False  # a well-formed packet has arrived (bad ones after that are not a wrong port)
+
+    @property
+    def endpoint(self) -> str:
+        return f"{self.host}:{self.port}"
+
+    def _fail(self, what: str) -> HardwareError:
+        return HardwareError(f"TM listen node {self.endpoint}: {what}")
+
+    def connect(self, check_listen: bool = True) -> None:
+        """Connect and (unless told not to) check with TMSTA 00 that the robot sits in its listen node."""
+        try:
+            self._sock = socket.create_connection((self.host, self.port), timeout=self.timeout_s)
+        except ConnectionRefusedError:
+            raise self._fail("connection refused (is the project running in a Listen node?)") from None
+        except TimeoutError:
+            raise self._fail(f"no connection within {self.timeout_s:g} s (host unreachable?)") from None
+        except OSError as exc:
+            raise self._fail(f"cannot connect ({exc.strerror or exc})") from None
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._sock.setblocking(False)
+        if check_listen and not self.in_listen_mode():
+            raise self._fail("robot is not in its listen node (TMSTA 00 answered false)")
+
+    def close(self) -> None:
+        """Close the socket."""
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    # ------------------------------------------------------------------ I/O
+    def _send(self, header: str, data: str) -> None:
+        if self._sock is None:
+            raise self._fail("not connected")
+        packet = encode_packet(header, data)
+        try:
+            self._sock.setblocking(True)
+            self._sock.settimeout(self.timeout_s)
+            self._sock.sendall(packet)
+        except OSError as exc:
+            raise self._fail(f"send failed ({exc.strerror or exc})") from None
+        finally:
+            if self._sock is not None:
+                self._sock.setblocking(False)
+
+    def poll(self, wait_s: float = 0.0) -> None:
+        """Read what has arrived (waiting up to wait_s for the first bytes); raise on CPERR, bad packets, EOF.
+
+        A close that arrives behind good data is raised on the next call, so the data is not lost.
+        """
+        if self._sock is None:
+            raise self._fail("not connected")
+        if self._closed:
+            raise self._fail("connection closed by the robot")
+        timeout, got_data = wait_s, False
+        while True:
+            try:
+                readable, _, _ = select.select([self._sock], [], [], timeout)
+            except (OSError, ValueError) as exc:
+                raise self._fail(f"socket error ({exc})") from None
+            if not readable:
+                break
+            try:
+                chunk = self._sock.recv(65536)
+            except BlockingIOError:
+                break
+            except OSError as exc:
+                raise self._fail(f"connection lost ({exc.strerror or exc})") from None
+            if not chunk:
+                self._closed = True
+                if not got_data:  # nothing came before the close
+                    raise self._fail("connection closed by the robot")
+                break
+            self.last_rx = time.monotonic()
+            for item in self._parser.feed(chunk):
+                self._dispatch(item)
+            timeout, got_data = 0.0, True  # drain what is already here, then return
+        if self._errors:
+            raise self._fail(self._errors.pop(0))
+
+    def _dispatch(self, item: object) -> None:
+        if isinstance(item, BadPacket):
+            shown = item.raw[:60].decode("ascii", "replace").strip()
+            hint = "" if self._good else " (wrong protocol on the port?)"
+            self._errors.append(f"bad packet from the robot: {item.reason} in {shown!r}{hint}")
+            return
+        header, data = item  # type: ignore[misc]
+        self._good = True
+        if header == "CPERR":
+            text = CPERR_TEXT.get(data, "unknown code")
+            if data == CPERR_NOT_LISTEN:
+                self._errors.append(f"CPERR {data}: {text} (start the project and let it reach the Listen node)")
+            else:
+                self._errors.append(f"CPERR {data}: {text} in a packet we sent")
+        elif header == "TMSCT":
+            sid, reply, text = parse_tmsct_reply(data)
+            if reply is None:
+                self.node_message = text
+            else:
+                self._replies[sid] = reply
+        elif header == "TMSTA":
+            parts = data.split(",")
+            if len(parts) >= 3 and parts[0] == "01" and parts[2] == "true" and parts[1].isdigit():
+                self.tags_reached.add(int(parts[1]))
+            self._status.append(data)
+
+    def _await(self, have: object, what: str, timeout_s: float | None = None) -> None:
+        deadline = time.monotonic() + (timeout_s if timeout_s is not None else self.timeout_s)
+        while not have():  # type: ignore[operator]
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                hint = "" if self._good else " (wrong protocol on the port?)"
+                raise self._fail(f"no {what} within {timeout_s or self.timeout_s:g} s{hint}")
+            self.poll(min(left, 0.05))
+
+    # ------------------------------------------------------------------ requests
+    def query_status(self, data: str) -> str:
+        """Send TMSTA DATA and return the answer's DATA (same subcommand)."""
+        self._status = [s for s in self._status if not s.startswith(data[:2] + ",")]
+        self._send("TMSTA", data)
+        self._await(lambda: any(s.startswith(data[:2] + ",") for s in self._status), f"TMSTA {data} answer")
+        answer = next(s for s in self._status if s.startswith(data[:2] + ","))
+        self._status.remove(answer)
+        return answer
+
+    def in_listen_mode(self) -> bool:
+        """TMSTA 00: whether the project sits in its listen node."""
+        return self.query_status("00").split(",")[1:2] == ["true"]
+
+    def query_tag(self, n: int) -> str:
+        """TMSTA 01,NN: 'true' (reached), 'false' (not yet) or 'none' (unknown)."""
+        parts = self.query_status(f"01,{n:02d}").split(",")
+        return parts[2] if len(parts) > 2 else "none"
+
+    def send_heartbeat(self) -> None:
+        """Ask TMSTA 00 without waiting; `poll` collects the answer (a link check during motion)."""
+        self._send("TMSTA", "00")
+
+    def take_status(self) -> list[str]:
+        """TMSTA answers and pushes received since the last call."""
+        out, self._status = self._status, []
+        return out
+
+    def send_script(self, lines: list[str], wait: bool = True, timeout_s: float | None = None) -> ScriptReply | None:
+        """Send lines as one TMSCT script; with wait, return the reply and raise on ERROR."""
+        sid = str(self._next_id)
+        self._next_id = self._next_id % 9999 + 1
+        self._send("TMSCT", sid + "," + "\r\n".join(lines))
+        if not wait:
+            return None
+        self._await(lambda: sid in self._replies, f"TMSCT {sid} reply", timeout_s)
+        reply = self._replies.pop(sid)
+        if not reply.ok:
+            bad = [f"line {n}: {lines[n - 1][:60]!r}" for n in reply.lines if 0 < n <= len(lines)]
+            raise self._fail(f"script {sid} rejected (ERROR; {', '.join(bad) or 'no line given'})")
+        return reply
+
+    def send_stop(self, timeout_s: float) -> str:
+        """Send `StopAndClearBuffer(0)` and wait briefly for its reply: 'ok', 'error' or 'none'.
+
+        Never raises: a stop must go on to its fallbacks whatever this socket does.
+        """
+        return self.await_stop(self.start_stop(), timeout_s)
+
+    def start_stop(self) -> str | None:
+        """Send `StopAndClearBuffer(0)` without waiting; its script ID, or None if it could not be sent."""
+        from .tm_script import STOP_PRIORITY
+
+        sid = str(self._next_id)
+        self._next_id = self._next_id % 9999 + 1
+        try:
+            self._send("TMSCT", f"{sid},{STOP_PRIORITY}")
+        except HardwareError:
+            return None
+        return sid
+
+    def await_stop(self, sid: str | None, timeout_s: float) -> str:
+        """Wait up to timeout_s for the reply to the stop `sid`: 'ok', 'error' or 'none' (never raises)."""
+        if sid is None:
+            return "none"
+        deadline = time.monotonic() + timeout_s
+        try:
+            while sid not in self._replies and time.monotonic() < deadline:
+                self.poll(max(min(deadline - time.monotonic(), 0.01), 0.0))
+        except HardwareError:
+            return "none"
+        reply = self._replies.pop(sid, None)
+        return "none" if reply is None else ("ok" if reply.ok else "error")

@@ -1,0 +1,171 @@
+"""TMscript text for the listen node: building commands (client) and parsing them (emulator).
+
+Joint values cross this edge in deg and deg/s (REFERENCE.md section 3); everything else in rad.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from .tm_motion import Ptp, PvtBlock, QueuedStop, ScriptExit, Tag
+
+STOP_PRIORITY = "StopAndClearBuffer(0)"
+STOP_QUEUED = "StopAndClearBuffer()"
+_CALL = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)\)\s*;?\s*$")
+_NOOPS = {"ChangeBase", "ChangeTCP", "ChangeLoad", "Pause", "Resume"}
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return ",".join(f"{v:.6f}" for v in values)
+
+
+def pvt_lines(q_rad: np.ndarray, qd_rad_s: np.ndarray, dt_s: np.ndarray, dt_unit: str = "s") -> list[str]:
+    """PVTEnter(0), one PVTPoint per row (deg, deg/s, segment time), PVTExit()."""
+    scale = 1000.0 if dt_unit == "ms" else 1.0
+    lines = ["PVTEnter(0)"]
+    for q, v, dt in zip(np.degrees(q_rad), np.degrees(qd_rad_s), dt_s):
+        lines.append(f"PVTPoint({_fmt(q)},{_fmt(v)},{dt * scale:.6f})")
+    lines.append("PVTExit()")
+    return lines
+
+
+def ptp_joint_line(q_rad: np.ndarray, speed_fraction: float, accel_ms: int = 200) -> str:
+    """PTP("JPP", j1..j6 [deg], speed %, acceleration time [ms], blend 0 %, precise)."""
+    pct = max(1, min(100, round(speed_fraction * 100)))
+    return f'PTP("JPP",{_fmt(np.degrees(q_rad))},{pct},{accel_ms},0,false)'
+
+
+def queue_tag_line(n: int) -> str:
+    """QueueTag(n): the robot reports tag n when every motion before it is done."""
+    return f"QueueTag({n})"
+
+
+class ParsedScript(NamedTuple):
+    """Commands of one TMSCT script, the lines (1-based) in error, the lines with warnings."""
+
+    commands: list[object]
+    priority: list[str]  # "stop" / "exit": priority forms that act at once
+    errors: list[int]
+    warnings: list[int]
+
+
+def _split_args(text: str) -> list[str]:
+    args, depth, cur, quoted = [], 0, [], False
+    for ch in text:
+        if ch == '"':
+            quoted = not quoted
+        if ch == "," and depth == 0 and not quoted:
+            args.append("".join(cur).strip())
+            cur = []
+            continue
+        depth += (ch == "(") - (ch == ")")
+        cur.append(ch)
+    if cur or args:
+        args.append("".join(cur).strip())
+    return args
+
+
+def _numbers(args: list[str]) -> list[float] | None:
+    try:
+        vals = [float(a) for a in args]
+    except ValueError:
+        return None
+    return vals if all(math.isfinite(v) for v in vals) else None
+
+
+class _Parser:
+    def __init__(self, dt_unit: str, min_segment_s: float) -> None:
+        self.dt_scale = 1e-3 if dt_unit == "ms" else 1.0
+        self.min_segment_s = min_segment_s
+        self.out = ParsedScript([], [], [], [])
+        self.pvt: list[list[float]] | None = None
+
+    def line(self, no: int, text: str) -> None:
+        if not text.strip():
+            return
+        m = _CALL.match(text)
+        if m is None:
+            self.out.errors.append(no)
+            return
+        name, args = m.group(1), _split_args(m.group(2))
+        handler = getattr(self, f"_{name}", None)
+        if handler is None and name in _NOOPS:
+            return
+        if handler is None or handler(no, args) is False:
+            self.out.errors.append(no)
+
+    def _PVTEnter(self, no: int, args: list[str]) -> bool:
+        if args != ["0"] or self.pvt is not None:
+            return False  # only joint PVT is emulated
+        self.pvt = []
+        return True
+
+    def _PVTPoint(self, no: int, args: list[str]) -> bool:
+        vals = _numbers(args)
+        if self.pvt is None or vals is None or len(vals) != 13 or vals[12] * self.dt_scale <= 0.0:
+            return False
+        if vals[12] * self.dt_scale < self.min_segment_s - 1e-9:
+            self.out.warnings.append(no)
+        self.pvt.append(vals)
+        return True
+
+    def _PVTExit(self, no: int, args: list[str]) -> bool:
+        if self.pvt is None or args not in ([], [""]):
+            return False
+        if self.pvt:
+            a = np.array(self.pvt)
+            self.out.commands.append(
+                PvtBlock(np.radians(a[:, :6]), np.radians(a[:, 6:12]), a[:, 12] * self.dt_scale)
+            )
+        self.pvt = None
+        return True
+
+    def _QueueTag(self, no: int, args: list[str]) -> bool:
+        vals = _numbers(args)
+        if vals is None or len(vals) not in (1, 2) or vals[0] != int(vals[0]) or not 1 <= vals[0] <= 15:
+            return False
+        self.out.commands.append(Tag(int(vals[0])))
+        return True
+
+    def _PTP(self, no: int, args: list[str]) -> bool:
+        if len(args) != 11 or args[0] != '"JPP"' or args[10] not in ("true", "false"):
+            return False
+        vals = _numbers(args[1:10])
+        if vals is None or not 0 < vals[6] <= 100:
+            return False
+        self.out.commands.append(Ptp(np.radians(np.array(vals[:6])), vals[6] / 100.0))
+        return True
+
+    def _StopAndClearBuffer(self, no: int, args: list[str]) -> bool:
+        if args == ["0"]:
+            self.out.priority.append("stop")
+        elif args in ([], [""]):
+            self.out.commands.append(QueuedStop())
+        else:
+            return False
+        return True
+
+    def _ScriptExit(self, no: int, args: list[str]) -> bool:
+        if args == ["0"]:
+            self.out.priority.append("exit")
+        elif args in ([], [""]):
+            self.out.commands.append(ScriptExit())
+        else:
+            return False
+        return True
+
+
+def parse_script(script: str, dt_unit: str = "s", min_segment_s: float = 0.025) -> ParsedScript:
+    """Parse a TMSCT script (lines joined by CR LF) into emulator commands."""
+    p = _Parser(dt_unit, min_segment_s)
+    lines = script.replace("\r\n", "\n").split("\n")
+    for no, text in enumerate(lines, start=1):
+        p.line(no, text)
+    if p.pvt is not None:
+        p.out.errors.append(len(lines))  # PVTEnter without PVTExit
+    return p.out

@@ -1,0 +1,256 @@
+"""`suture run` and `suture emulate` end to end on 127.0.0.1: files, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from suturecli.cli import app
+from suturecli.errors import InfeasibleError
+from suturecli.hardware.emulator import Emulator
+from suturecli.hardware.stream import check_arm_path, pvt_grid
+from suturecli.resources import default_task_path, robots_dir
+
+runner = CliRunner()
+
+
+def _args(emu: Emulator, out: Path, *extra: str) -> list[str]:
+    return ["run", str(default_task_path()), "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
+            "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--out", str(out),
+            *extra]
+
+
+def _one_error_line(result) -> str:
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert "Traceback" not in result.output
+    return lines[0]
+
+
+def test_run_completes_from_off_start_with_files(robot, default_plan, tmp_path):
+    """From 5 deg off the start pose run approaches, streams, completes (exit 0), writes run.csv, summary, PNGs."""
+    rec = tmp_path / "rec.csv"
+    with Emulator(robot, speed=2.0, record=rec) as emu:
+        emu.set_joints_rad(default_plan.q[0] + np.radians(5.0))
+        result = runner.invoke(app, _args(emu, tmp_path / "out", "--yes"))
+        kinds = [k for _, k in emu.motion.started]
+    assert result.exit_code == 0, result.output
+    assert kinds == ["ptp", "pvt"]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["completed"] is True and summary["ok"] is True and summary["stop_cause"] is None
+    assert summary["rcm_error_max_m"] <= 5e-4 and summary["tip_error_max_m"] <= 5e-4
+    log = np.genfromtxt(tmp_path / "out" / "run.csv", delimiter=",", names=True)
+    assert set(np.unique(log["phase"])) == {0.0, 1.0} and len(log) == summary["samples"] + np.sum(log["phase"] == 0)
+    for name in ("run_joints.png", "run_errors.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 10_000
+
+
+def test_run_shows_plan_and_declining_moves_nothing(robot, tmp_path):
+    """Without --yes run shows what it will do and asks; answering no exits 2 and nothing moves."""
+    with Emulator(robot) as emu:
+        result = runner.invoke(app, _args(emu, tmp_path / "out"), input="n\n")
+        assert emu.motion.started == []
+    assert result.exit_code == 2
+    assert "start pose q1..q6 [deg]" in result.stdout and "Move the robot now?" in result.stdout
+    assert _one_error_line(result) == "error: run not confirmed; nothing was moved"
+
+
+def test_refused_port_names_host_and_port(tmp_path, closed_port):
+    """A listen-node port nobody listens on: exit 3, one line naming 127.0.0.1:port."""
+    result = runner.invoke(app, ["run", str(default_task_path()), "--robot", "127.0.0.1", "--tm-port",
+                                 str(closed_port), "--yes", "--out", str(tmp_path)])
+    assert result.exit_code == 3
+    assert f"127.0.0.1:{closed_port}: connection refused" in _one_error_line(result)
+
+
+def test_wrong_protocol_on_listen_port(robot, tmp_path):
+    """--tm-port pointing at a Modbus server: exit 3, one line naming the port, before any motion."""
+    with Emulator(robot) as emu:
+        args = _args(emu, tmp_path, "--yes")
+        args[args.index("--tm-port") + 1] = str(emu.modbus_port)
+        result = runner.invoke(app, args)
+        assert emu.motion.started == []
+    assert result.exit_code == 3
+    assert f"127.0.0.1:{emu.modbus_port}" in _one_error_line(result)
+
+
+def test_wrong_protocol_on_modbus_port(robot, tmp_path):
+    """--modbus-port pointing at the listen node: exit 3, one line naming the port."""
+    with Emulator(robot) as emu:
+        args = _args(emu, tmp_path, "--yes")
+        args[args.index("--modbus-port") + 1] = str(emu.tm_port)
+        result = runner.invoke(app, args)
+        assert emu.motion.started == []
+    assert result.exit_code == 3
+    assert f"TM Modbus 127.0.0.1:{emu.tm_port}" in _one_error_line(result)
+
+
+def test_robot_not_in_listen_node(robot, tmp_path):
+    """A project outside its listen node: exit 3, one line saying so and naming host:port."""
+    with Emulator(robot) as emu:
+        emu.set_listen(False)
+        result = runner.invoke(app, _args(emu, tmp_path, "--yes"))
+    assert result.exit_code == 3
+    line = _one_error_line(result)
+    assert f"127.0.0.1:{emu.tm_port}" in line and "not in its listen node" in line
+
+
+def test_robot_in_error_is_refused_before_motion(robot, tmp_path):
+    """A controller already in error: exit 3 naming the code, and nothing moves."""
+    with Emulator(robot) as emu:
+        emu.inject_error(0x1002)
+        result = runner.invoke(app, _args(emu, tmp_path, "--yes"))
+        assert emu.motion.started == []
+    assert result.exit_code == 3
+    assert "not ready, nothing was moved: robot reports an error, code 0x1002" in _one_error_line(result)
+
+
+def test_silent_server_times_out(tmp_path):
+    """A server that accepts but never answers: exit 3 after the timeout, naming the port."""
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(4)
+        port = srv.getsockname()[1]
+        result = runner.invoke(app, ["run", str(default_task_path()), "--robot", "127.0.0.1", "--tm-port",
+                                     str(port), "--yes", "--out", str(tmp_path)])
+    assert result.exit_code == 3
+    assert f"127.0.0.1:{port}: no TMSTA 00 answer within 1 s" in _one_error_line(result)
+
+
+def _task_with_robot(tmp_path: Path, **servo_changes) -> Path:
+    robot = yaml.safe_load((robots_dir() / "tm5-700-lnd.yaml").read_text())
+    robot["urdf"] = str(robots_dir() / robot["urdf"])
+    robot["servo"].update(servo_changes)
+    (tmp_path / "robot.yaml").write_text(yaml.safe_dump(robot))
+    task = yaml.safe_load(default_task_path().read_text())
+    task["robot"] = str(tmp_path / "robot.yaml")
+    (tmp_path / "task.yaml").write_text(yaml.safe_dump(task))
+    return tmp_path / "task.yaml"
+
+
+def test_plan_outside_servo_limits_exits_2_before_connecting(tmp_path, closed_port):
+    """A disc path beyond servo.disc_limit_rad: exit 2 naming disc and angle, without touching the robot."""
+    task = _task_with_robot(tmp_path, disc_limit_rad=0.5)
+    result = runner.invoke(app, ["run", str(task), "--robot", "127.0.0.1", "--tm-port", str(closed_port),
+                                 "--yes", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    line = _one_error_line(result)
+    assert "servo: " in line and "disc" in line and "servo.disc_limit_rad +-28.6 deg" in line
+
+
+def test_plan_too_fast_for_servos_exits_2(tmp_path, closed_port):
+    """A disc path faster than servo.max_speed_rad_s: exit 2 naming the speed."""
+    task = _task_with_robot(tmp_path, max_speed_rad_s=0.1)
+    result = runner.invoke(app, ["run", str(task), "--robot", "127.0.0.1", "--tm-port", str(closed_port),
+                                 "--yes", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "servo.max_speed_rad_s 0.1 rad/s" in _one_error_line(result)
+
+
+def test_arm_path_beyond_tm_limits_names_joint_time_value():
+    """A PVT path beyond a TM position or speed limit raises InfeasibleError naming joint, time and value."""
+    t = np.array([0.0, 0.5])
+    lo, hi, vmax = -np.ones(6), np.ones(6), np.ones(6)
+    q = np.zeros((2, 6))
+    q[1, 2] = 1.2
+    with pytest.raises(InfeasibleError, match=r"joint_3 needs 68\.75 deg at t = 0\.500 s, outside -57\.\.57 deg"):
+        check_arm_path(t, q, np.zeros((2, 6)), lo, hi, vmax)
+    qd = np.zeros((2, 6))
+    qd[0, 4] = -2.0
+    with pytest.raises(InfeasibleError, match=r"joint_5 needs 114\.6 deg/s at t = 0\.000 s"):
+        check_arm_path(t, np.zeros((2, 6)), qd, lo, hi, vmax)
+
+
+def test_pvt_segments_are_never_shorter_than_the_minimum():
+    """The PVT grid splits a duration into equal segments of at least tm.min_segment_s."""
+    for duration in (0.025, 0.06, 6.0, 7.3333):
+        dt = np.diff(np.concatenate([[0.0], pvt_grid(duration, 0.025)]))
+        assert dt.min() >= 0.025 - 1e-12 and np.isclose(dt.sum(), duration)
+
+
+def test_bad_servo_spec_is_exit_2(tmp_path):
+    """--servo with a non-numeric port: exit 2 naming the option, before any connection."""
+    result = runner.invoke(app, ["run", str(default_task_path()), "--robot", "127.0.0.1", "--servo",
+                                 "127.0.0.1:x", "--yes", "--out", str(tmp_path)])
+    assert result.exit_code == 2
+    assert _one_error_line(result) == "error: --servo: port 'x' in '127.0.0.1:x' is not a number"
+
+
+def _emulate(*extra: str) -> subprocess.Popen:
+    exe = str(Path(sys.executable).with_name("suture"))
+    cmd = [exe, "emulate", "--tm-port", "0", "--modbus-port", "0", "--servo-port", "0", *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_emulate_serves_until_signalled(tmp_path, sig):
+    """suture emulate prints its ports, serves a TM client, and exits 0 on SIGINT/SIGTERM."""
+    proc = _emulate("--record", str(tmp_path / "rec.csv"))
+    try:
+        line = proc.stdout.readline()
+        port = int(line.split("listen node :")[1].split(",")[0])
+        with socket.create_connection(("127.0.0.1", port), timeout=2) as s:
+            assert s.recv(100).startswith(b"$TMSCT,9,0,Listen1,*")
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "emulator stopped" in out and err == ""
+    assert (tmp_path / "rec.csv").read_text().startswith("t_s,q1,q2,q3,q4,q5,q6,q7,q8\n")
+
+
+def test_emulate_bad_fault_is_exit_2():
+    """--fault with an unknown kind: exit 2, one line naming it."""
+    result = runner.invoke(app, ["emulate", "--fault", "melt@2"])
+    assert result.exit_code == 2 and "'melt@2'" in _one_error_line(result)
+
+
+def test_emulate_unwritable_record_is_exit_2(tmp_path):
+    """--record into a folder that does not exist: exit 2, one line naming the file."""
+    result = runner.invoke(app, ["emulate", "--tm-port", "0", "--modbus-port", "0", "--servo-port", "0",
+                                 "--record", str(tmp_path / "no" / "rec.csv")])
+    assert result.exit_code == 2 and "--record: cannot write" in _one_error_line(result)
+
+
+def test_emulate_busy_port_is_exit_3(robot):
+    """suture emulate on a port already in use: exit 3, one line naming host:port."""
+    with Emulator(robot) as emu:
+        result = runner.invoke(app, ["emulate", "--tm-port", str(emu.tm_port), "--modbus-port", "0",
+                                     "--servo-port", "0"])
+    assert result.exit_code == 3 and f"127.0.0.1:{emu.tm_port}" in _one_error_line(result)
+
+
+def test_sigterm_during_run_stops_the_robot(robot, tmp_path):
+    """SIGTERM to `suture run` mid-trajectory stops the robot (emulator sees the stop) and exits."""
+    with Emulator(robot, speed=1.0) as emu:
+        exe = str(Path(sys.executable).with_name("suture"))
+        proc = subprocess.Popen([exe, *_args(emu, tmp_path / "out", "--yes")], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 30
+        while not emu.motion.started and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=20)
+        stops = [e for _, e in emu.events if e.startswith("stop")]
+    assert proc.returncode == 3 and stops, err
+    assert err.strip().splitlines() == [err.strip()] and "interrupted by the operator" in err
+
+
+def test_run_help_has_an_example():
+    """run and emulate have help text with an example."""
+    for cmd in ("run", "emulate"):
+        result = runner.invoke(app, [cmd, "--help"])
+        assert result.exit_code == 0 and "Example: suture" in result.stdout
+

@@ -1,0 +1,203 @@
+"""The supervisor: every stop reason, as a rule and against the emulator on 127.0.0.1."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from suturecli.hardware.emulator import Emulator, Fault
+from suturecli.hardware.executor import LOG_HEADER, Endpoints, execute
+from suturecli.hardware.stream import build_program
+from suturecli.hardware.supervisor import Feedback, Supervisor
+from suturecli.hardware.tm_state import TmStatus
+from suturecli.outputs import RowWriter
+from suturecli.task import RunLimits
+
+SPEED = 4.0
+OK_STATUS = TmStatus(False, True, False, 0)
+
+
+def _fb(**kw) -> Feedback:
+    base = {"tip_error_m": 0.0, "rcm_error_m": 0.0, "feedback_age_s": 0.0, "status": OK_STATUS,
+            "servo_faults": (False,) * 4}
+    return Feedback(**{**base, **kw})
+
+
+@pytest.mark.parametrize(
+    ("fb", "cause"),
+    [
+        (_fb(status=TmStatus(True, False, True, 7)), "estop"),
+        (_fb(status=TmStatus(True, True, False, 0x1001)), "robot_error"),
+        (_fb(status=TmStatus(False, False, False, 0)), "project_stopped"),
+        (_fb(servo_faults=(False, True, False, False)), "servo_fault"),
+        (_fb(feedback_age_s=0.2), "feedback_stale"),
+        (_fb(rcm_error_m=3e-3), "rcm"),
+        (_fb(tip_error_m=3e-3), "tip"),
+    ],
+)
+def test_each_rule_names_its_cause(fb, cause):
+    """Each limit or flag on its own produces a breach with its own cause."""
+    assert Supervisor(RunLimits()).check(fb, on_path=True).cause == cause
+
+
+def test_clean_sample_passes_and_path_limits_only_on_the_path():
+    """A clean sample passes; RCM, tip and feedback-age limits do not apply off the path (approach)."""
+    sup = Supervisor(RunLimits())
+    assert sup.check(_fb(), on_path=True) is None
+    assert sup.check(_fb(rcm_error_m=1.0, tip_error_m=1.0, feedback_age_s=9.0), on_path=False) is None
+
+
+def test_breach_detail_names_value_and_limit():
+    """The RCM breach line names the measured error and the task's limit in mm."""
+    b = Supervisor(RunLimits(rcm_error_m=2e-3)).check(_fb(rcm_error_m=2.5e-3), on_path=True)
+    assert b.detail == "RCM error 2.500 mm > run.limits.rcm_error_m 2.000 mm"
+
+
+@pytest.fixture(scope="module")
+def program(default_plan):
+    return build_program(default_plan)
+
+
+def _run(plan, program, tmp_path, faults=(), during=None, log_cls=RowWriter):
+    """Run on a docked emulator (already at the start pose); `during(emu)` runs in a thread after 0.1 s."""
+    rec = tmp_path / "record.csv"
+    emu = Emulator(plan.robot, speed=SPEED, record=rec, faults=faults)
+    emu.start()
+    try:
+        emu.set_joints_rad(plan.q[0])
+        if during is not None:
+            threading.Timer(0.1, during, args=(emu,)).start()
+        ep = Endpoints("127.0.0.1", emu.tm_port, emu.modbus_port, f"127.0.0.1:{emu.servo_port}")
+        with log_cls(tmp_path / "run.csv", LOG_HEADER) as log:
+            outcome = execute(plan, program, ep, log, lambda text: True)
+        time.sleep(0.05)  # let the record show the time after the stop
+    finally:
+        emu.stop()
+    return outcome, emu, np.loadtxt(rec, delimiter=",", skiprows=1)
+
+
+def _stopped_cleanly(emu, record, since: str, bound_s: float) -> float:
+    """Wall time [s] from the event `since` to the emulator's first stop; asserts no motion after the stop."""
+    t_event = next(t for t, e in emu.events if e.startswith(since))
+    t_stop = next(t for t, e in emu.events if e.startswith("stop"))
+    after = record[record[:, 0] > t_stop]
+    assert len(after) > 5
+    assert np.array_equal(after[:, 1:], np.repeat(after[:1, 1:], len(after), axis=0)), "motion after the stop"
+    latency = (t_stop - t_event) / SPEED
+    assert 0.0 <= latency <= bound_s
+    return latency
+
+
+def test_completes_on_the_emulator(default_plan, program, tmp_path):
+    """With no fault the docked run completes, feedback RCM <= 5e-4 m and tip error <= 0.5 mm."""
+    out, emu, record = _run(default_plan, program, tmp_path)
+    assert out.completed and out.breach is None
+    assert [k for _, k in emu.motion.started] == ["pvt"] and not any(e.startswith("stop") for _, e in emu.events)
+    assert np.allclose(record[-1, 1:7], default_plan.q[-1, :6], atol=1e-6)
+    assert out.rcm_error.max() <= 5e-4 and out.tip_error.max() <= 5e-4
+    assert out.path_t[-1] >= program.duration_s - 0.05
+
+
+@pytest.mark.parametrize(
+    ("kind", "cause", "extra_s"),
+    [("estop", "estop", 0.0), ("drop", "link", 0.0), ("servo", "servo_fault", 0.0), ("garble", "link", 0.0),
+     ("stall", "feedback_stale", RunLimits().feedback_age_s)],
+)
+def test_fault_stops_within_100_ms_of_being_observable(default_plan, program, tmp_path, kind, cause, extra_s):
+    """Each emulator fault stops the run (its cause named) within 100 ms of being observable, then no motion."""
+    out, emu, record = _run(default_plan, program, tmp_path, faults=[Fault(kind, 0.4)])
+    assert not out.completed and out.breach.cause == cause
+    _stopped_cleanly(emu, record, "fault", 0.1 + extra_s)
+    log = np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True)
+    # The log reaches the fault: its last sample is at most 25 ms of wall time (SPEED x that on the plan) before it.
+    assert log["plan_t_s"][-1] >= 0.4 - SPEED * 0.025
+
+
+def test_garble_detail_names_the_checksum(default_plan, program, tmp_path):
+    """A garbled packet stops the run with a line naming the bad checksum and the packet."""
+    out, _, _ = _run(default_plan, program, tmp_path, faults=[Fault("garble", 0.2)])
+    assert "checksum" in out.breach.detail and "$TMSTA" in out.breach.detail
+
+
+def test_robot_error_stops(default_plan, program, tmp_path):
+    """A controller error mid-run (7201 set, code in 7320) stops the run naming the code."""
+    out, emu, record = _run(default_plan, program, tmp_path, during=lambda e: e.inject_error(0x1001))
+    assert out.breach.cause == "robot_error" and "0x1001" in out.breach.detail
+    _stopped_cleanly(emu, record, "error", 0.1)
+
+
+def test_leaving_the_listen_node_stops(default_plan, program, tmp_path):
+    """The project leaving its listen node mid-run (TMSTA 00 false) stops the run."""
+    def leave(emu):
+        emu.set_listen(False)
+        emu.events.append((emu.now(), "left listen node"))
+
+    out, emu, record = _run(default_plan, program, tmp_path, during=leave)
+    assert out.breach.cause == "project_stopped" and "TMSTA 00 false" in out.breach.detail
+    assert "Modbus stop coil 7105 written" in out.stop_notes  # the node refuses scripts (F1): the coil stops it
+    _stopped_cleanly(emu, record, "left", 0.1)
+
+
+def test_log_is_on_disk_during_the_run(default_plan, program, tmp_path):
+    """run.csv holds the samples so far while the run is still going (each row flushed as it arrives)."""
+    seen = []
+    out, _, _ = _run(default_plan, program, tmp_path,
+                     during=lambda e: seen.append(len((tmp_path / "run.csv").read_text().splitlines())))
+    assert out.completed and seen and seen[0] > 10
+    assert seen[0] < len((tmp_path / "run.csv").read_text().splitlines())
+
+
+def _bump(joint: int, delta: float):
+    def go(emu):
+        q = emu.joints_rad()
+        q[joint] += delta
+        emu.set_joints_rad(q)
+        emu.events.append((emu.now(), "bump"))
+
+    return go
+
+
+def test_rcm_breach_stops(default_plan, program, tmp_path):
+    """The arm pushed off the trocar (joint 1 by 0.02 rad) stops the run on the RCM limit."""
+    out, emu, record = _run(default_plan, program, tmp_path, during=_bump(0, 0.02))
+    assert out.breach.cause == "rcm"
+    _stopped_cleanly(emu, record, "bump", 0.1)
+
+
+def test_tip_breach_stops(default_plan, program, tmp_path):
+    """The wrist yaw knocked by 0.3 rad (RCM untouched) stops the run on the tip limit."""
+    out, emu, record = _run(default_plan, program, tmp_path, during=_bump(7, 0.3))
+    assert out.breach.cause == "tip"
+    _stopped_cleanly(emu, record, "bump", 0.1)
+
+
+class _InterruptingLog(RowWriter):
+    """A log that raises KeyboardInterrupt on its 40th row, as Ctrl-C during the run would."""
+
+    def write(self, row):
+        super().write(row)
+        self.n = getattr(self, "n", 0) + 1
+        if self.n == 40:
+            raise KeyboardInterrupt
+
+
+def test_interrupt_stops_the_robot(default_plan, program, tmp_path):
+    """Ctrl-C during the run stops the robot and holds the servos before returning."""
+    out, emu, _ = _run(default_plan, program, tmp_path, log_cls=_InterruptingLog)
+    assert out.breach.cause == "interrupted"
+    assert "StopAndClearBuffer(0): ok" in out.stop_notes and "servos held" in out.stop_notes
+    assert any(e.startswith("stop") for _, e in emu.events)
+
+
+def test_tight_limits_come_from_the_task(default_plan, program, tmp_path):
+    """run.limits of the task are what the supervisor applies (a 1e-12 m RCM limit stops at once)."""
+    task = default_plan.loaded.task
+    limits = task.run.limits.model_copy(update={"rcm_error_m": 1e-12})
+    run = task.run.model_copy(update={"limits": limits})
+    loaded = default_plan.loaded.model_copy(update={"task": task.model_copy(update={"run": run})})
+    out, _, _ = _run(dataclasses.replace(default_plan, loaded=loaded), program, tmp_path)
+    assert out.breach.cause == "rcm" and out.breach.detail.endswith("> run.limits.rcm_error_m 0.000 mm")
