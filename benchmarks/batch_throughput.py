@@ -1,0 +1,119 @@
+"""Throughput of `suture batch` on the local pool: the same N tasks with 1 and with 2 (or more) workers.
+
+Run:  /work/venv/bin/python benchmarks/batch_throughput.py [--command sim|plan] [--count 4] [--task FILE]
+                                                           [--repeat R] [--no-figures]
+
+Two figures per worker count:
+- end to end: call to return of `run_batch` (pool start-up, worker imports, reports and shutdown included),
+  what a CI job sees;
+- steady state: from the first job's start to the last job's end inside the workers, what the pool
+  delivers once running (the ~1 s worker start-up does not divide by the worker count).
+With --repeat R the worker counts are interleaved R times and the best run of each is reported, with the
+load average, because other work on a shared machine only ever slows a run down. The script also checks
+that summary.csv is byte-identical for every run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import yaml
+
+from suturecli.batch.reports import Record
+from suturecli.batch.run import BatchOptions, run_batch
+from suturecli.batch.runners import default_workers
+from suturecli.resources import default_task_path
+
+
+class Run(NamedTuple):
+    wall_s: float  # end to end
+    span_s: float  # first job start to last job end
+    job_s: float  # mean job time inside a worker
+    summary: bytes
+    statuses: list[str]
+
+
+def write_copies(task: Path, count: int, folder: Path) -> list[str]:
+    """`count` copies of a task file, named bench-0..; each is a separate batch row."""
+    data = yaml.safe_load(task.read_text(encoding="utf-8"))
+    if isinstance(data.get("robot"), str) and data["robot"].endswith((".yaml", ".yml")):
+        data["robot"] = str((task.parent / data["robot"]).resolve())  # keep relative robot paths valid
+    data.pop("sweep", None)
+    paths = []
+    for i in range(count):
+        data["name"] = f"bench-{i}"
+        path = folder / f"bench-{i}.yaml"
+        path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+        paths.append(str(path))
+    return paths
+
+
+def measure(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> Run:
+    """One batch: its timings, summary.csv bytes and row statuses."""
+    ends: list[tuple[float, float]] = []  # (end, job wall) as the parent sees each row arrive
+
+    def done(record: Record) -> None:
+        ends.append((time.perf_counter(), record.outcome.wall_s))
+
+    start = time.perf_counter()
+    result = run_batch(paths, out, BatchOptions(command=command, workers=workers, figures=figures), on_done=done)
+    wall = time.perf_counter() - start
+    span = max(e for e, _ in ends) - min(e - w for e, w in ends)
+    job = sum(w for _, w in ends) / len(ends)
+    return Run(wall, span, job, (out / "summary.csv").read_bytes(), [r.outcome.status for r in result.records])
+
+
+def report(runs: dict[int, list[Run]], count: int) -> None:
+    """The best run of each worker count, its throughput and the speed-up over the first count."""
+    best = {w: min(rs, key=lambda r: r.wall_s) for w, rs in runs.items()}
+    base_w = next(iter(best))
+    print(f"{'workers':>7}  {'wall_s':>7}  {'all runs [s]':<30}  {'job_s':>6}  {'tasks/min':>9}  {'speedup':>7}  "
+          f"{'steady_s':>8}  {'steady speedup':>14}  statuses")
+    for w, b in best.items():
+        runs_s = ",".join(f"{r.wall_s:.2f}" for r in runs[w])
+        steady = min(r.span_s for r in runs[w])
+        base_steady = min(r.span_s for r in runs[base_w])
+        print(f"{w:>7}  {b.wall_s:7.2f}  {runs_s:<30}  {b.job_s:6.2f}  {count / b.wall_s * 60:9.2f}  "
+              f"{best[base_w].wall_s / b.wall_s:7.2f}  {steady:8.2f}  {base_steady / steady:14.2f}  "
+              f"{','.join(b.statuses)}")
+
+
+def main() -> int:
+    sim_ready = importlib.util.find_spec("suturecli.commands.sim") is not None
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--command", choices=("plan", "sim"), default="sim" if sim_ready else "plan")
+    parser.add_argument("--count", type=int, default=4, help="tasks per batch")
+    parser.add_argument("--task", type=Path, default=default_task_path(), help="task file to copy")
+    parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
+    parser.add_argument("--no-figures", action="store_true", help="skip the per-task figures (batch default: on)")
+    parser.add_argument("--repeat", type=int, default=1, help="interleaved repetitions; the best is reported")
+    args = parser.parse_args()
+    counts = [int(w) for w in args.workers.split(",")]
+    print(f"command: {args.command}  tasks: {args.count} x {args.task.name}  figures: {not args.no_figures}  "
+          f"cores: {default_workers()}")
+    if args.command == "plan" and not sim_ready:
+        print("note: suture sim is not available in this checkout; measuring with plan")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    runs: dict[int, list[Run]] = {w: [] for w in counts}
+    with tempfile.TemporaryDirectory(prefix="suture-bench-") as tmp:
+        paths = write_copies(args.task, args.count, Path(tmp))
+        for r in range(args.repeat):
+            for w in counts:
+                runs[w].append(measure(paths, Path(tmp) / f"out-{w}-{r}", args.command, w, not args.no_figures))
+    print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    report(runs, args.count)
+    summaries = [r.summary for rs in runs.values() for r in rs]
+    same = all(s == summaries[0] for s in summaries)
+    print(f"summary.csv identical across all runs: {'yes' if same else 'NO'}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":  # the spawned workers import this file; they must not rerun the benchmark
+    sys.exit(main())

@@ -1,0 +1,182 @@
+"""Self-contained batch jobs and the worker function that runs one.
+
+A job carries the task text and the robot YAML + URDF text, so a worker needs suturecli installed but no
+shared filesystem: it writes them to a private temporary folder, runs the command there and returns the
+summary and every output file as bytes. The local pool and the Dask cluster run this same function on the
+same payload, which is why their results agree.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from ..errors import EXIT_LIMITS, SutureError
+
+TASK_FILE = "task.yaml"
+ROBOT_DIR = "robot"
+OUT_DIR = "out"
+# Pinocchio, PyBullet and matplotlib state is per process; a Dask worker with several threads must still
+# run one job at a time in it.
+_RUN_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class RobotFiles:
+    """A robot YAML and its URDF as text; `origin` is the YAML path on the client (for messages)."""
+
+    yaml_name: str
+    yaml_text: str
+    urdf_name: str
+    urdf_text: str
+    origin: str
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What a batch row is about: `run` is unique in the batch and names its output folder."""
+
+    run: str
+    task: str
+    file: str
+    variant: int | None = None
+    values: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Job:
+    """Everything a worker needs to run one task."""
+
+    entry: Entry
+    command: str
+    task_text: str  # YAML; its `robot` key points at ROBOT_DIR/<yaml_name>
+    robot: RobotFiles
+    figures: bool = True
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What came back: status passed/failed/error, a one-line message, the summary and output files."""
+
+    status: str
+    message: str = ""
+    summary: dict[str, Any] | None = None
+    files: dict[str, bytes] = field(default_factory=dict)
+    wall_s: float = 0.0
+    written: bool = False  # the files are already in DIR/<run>/ (local worker)
+
+
+def error_outcome(message: str) -> Outcome:
+    """An `error` row (invalid task, dead worker) with its one-line message."""
+    return Outcome(status="error", message=" ".join(message.split()))
+
+
+def _materialise(job: Job, root: Path) -> Path:
+    robot_dir = root / ROBOT_DIR
+    robot_dir.mkdir()
+    (robot_dir / job.robot.yaml_name).write_text(job.robot.yaml_text, encoding="utf-8")
+    (robot_dir / job.robot.urdf_name).write_text(job.robot.urdf_text, encoding="utf-8")
+    task_path = root / TASK_FILE
+    task_path.write_text(job.task_text, encoding="utf-8")
+    return task_path
+
+
+def _execute(command: str, task_path: Path, out: Path, figures: bool) -> dict[str, Any]:
+    if command == "plan":
+        from ..commands.plan import execute_plan
+
+        return execute_plan(task_path, out, figures=figures)
+    from ..commands.sim import execute_sim
+
+    return execute_sim(task_path, out, figures=figures)
+
+
+def _collect_files(out: Path) -> dict[str, bytes]:
+    if not out.is_dir():
+        return {}
+    return {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+
+
+def _clean(message: str, job: Job, root: Path) -> str:
+    # Messages name the worker's private copies; point them back at what the user gave.
+    label = job.entry.file if job.entry.variant is None else f"{job.entry.file} variant {job.entry.variant}"
+    message = message.replace(str(root / TASK_FILE), label)
+    message = message.replace(str(root / ROBOT_DIR / job.robot.yaml_name), job.robot.origin)
+    message = message.replace(str(root / ROBOT_DIR), str(Path(job.robot.origin).parent))
+    message = message.replace(str(root / OUT_DIR), job.entry.run)  # cluster runs: files land in DIR/<run>/
+    return " ".join(message.split())
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if hasattr(value, "item") else str(value)
+
+
+def _run(job: Job, root: Path, out: Path) -> tuple[str, str, dict[str, Any] | None, dict[str, bytes]]:
+    """Status, raw message, returned summary and extra files (a traceback) of one command run."""
+    try:
+        summary = _execute(job.command, _materialise(job, root), out, job.figures)
+    except SutureError as exc:
+        return ("failed" if exc.exit_code == EXIT_LIMITS else "error"), str(exc), None, {}
+    except Exception as exc:  # noqa: BLE001  a bug, not the task's fault: keep the traceback beside the row
+        trace = traceback.format_exc().encode("utf-8")
+        return "error", f"internal error: {type(exc).__name__}: {exc}", None, {"traceback.txt": trace}
+    summary.pop("out_dir", None)
+    message = "; ".join(str(f) for f in summary.get("failures", []))
+    return ("passed" if summary.get("ok") else "failed"), message, summary, {}
+
+
+def _summary(out: Path, returned: dict[str, Any] | None) -> dict[str, Any] | None:
+    path = out / "summary.json"
+    if path.is_file():  # the written file is the record, in plain JSON types
+        return json.loads(path.read_text(encoding="utf-8"))
+    return None if returned is None else json.loads(json.dumps(returned, default=_plain))
+
+
+def run_job(job: Job, dest: str | None = None) -> Outcome:
+    """Run one job; never raises for a task's own failure.
+
+    With `dest` (a local worker sharing the client's disk) the command writes straight into that folder
+    and the outcome carries no files; without it (a cluster worker) it writes into a private temporary
+    folder and every output file comes back as bytes.
+    """
+    from .outputs import prepare_run_folder, write_outcome
+
+    with _RUN_LOCK, tempfile.TemporaryDirectory(prefix="suture-job-") as tmp:
+        root = Path(tmp)
+        out = root / OUT_DIR if dest is None else Path(dest)
+        if dest is not None:
+            prepare_run_folder(out)
+        start = time.perf_counter()
+        status, message, returned, extra = _run(job, root, out)
+        wall_s = time.perf_counter() - start
+        outcome = Outcome(status, _clean(message, job, root), _summary(out, returned), extra, wall_s)
+        if dest is None:
+            return replace(outcome, files={**_collect_files(out), **extra})
+        write_outcome(out, outcome)
+        return replace(outcome, files={}, written=True)
+
+
+def warm_up(command: str = "plan", figures: bool = False) -> None:
+    """Pool initializer: import what `command` needs once per worker, before its first job is timed."""
+    # N single-job processes already fill N cores; threaded BLAS on top would only oversubscribe them.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    import numpy  # noqa: F401
+
+    from ..commands import plan  # noqa: F401
+    from ..planner import plan_task  # noqa: F401
+
+    if command == "sim":
+        from ..sim import runner  # noqa: F401
+    if figures:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot

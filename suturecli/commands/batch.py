@@ -1,0 +1,103 @@
+"""`suture batch`: many tasks (and sweep variants) on local cores or a Dask cluster, with CI reports."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from .common import handle_errors
+
+STATUS_MARKUP = {"passed": "[green]passed[/green]", "failed": "[yellow]failed[/yellow]", "error": "[red]error[/red]"}
+
+
+class BatchCommand(str, Enum):
+    plan = "plan"
+    sim = "sim"
+
+
+class _Progress:
+    """A rich progress bar on stderr and one line per finished task above it."""
+
+    def __init__(self) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.progress = Progress(
+            TextColumn("batch"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+            console=Console(stderr=True), transient=True,
+        )
+        self.task: Any = None
+
+    def start(self, total: int) -> None:
+        self.progress.start()
+        self.task = self.progress.add_task("batch", total=total)
+
+    def done(self, record: Any) -> None:
+        from rich.markup import escape
+
+        o = record.outcome
+        tail = f"  {escape(o.message)}" if o.message else ""
+        self.progress.console.print(
+            f"{STATUS_MARKUP[o.status]}  {escape(record.entry.run)}  {o.wall_s:.1f} s{tail}", soft_wrap=True
+        )
+        self.progress.advance(self.task)
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+
+@handle_errors
+def batch(
+    tasks: Annotated[
+        list[str], typer.Argument(help="Task files or quoted globs ('tasks/*.yaml').", show_default=False)
+    ],
+    command: Annotated[BatchCommand, typer.Option("--command", help="What to run for each task.")] = (
+        BatchCommand.sim
+    ),
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Local worker processes (default: one per core).")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Run on the Dask cluster at tcp://HOST:PORT instead.")
+    ] = None,
+    scheduler_timeout: Annotated[
+        float, typer.Option("--scheduler-timeout", help="Seconds to reach the scheduler and find a worker.")
+    ] = 10.0,
+    out: Annotated[Path, typer.Option("--out", help="Output folder: one folder per task plus the reports.")] = (
+        Path("suture-out/batch")
+    ),
+    junit: Annotated[Path | None, typer.Option("--junit", help="Also write JUnit XML here (for CI).")] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip the per-task PNG figures.")] = False,
+) -> None:
+    """Run many tasks and sweeps in parallel, for CI. Example: suture batch 'tasks/*.yaml' --junit junit.xml
+
+    A task file with a `sweep` section runs as one row per variant (see `suture schema`).
+
+    DIR gets a folder per row and summary.csv, byte-identical for the same inputs and seeds.
+
+    Wall-clock times go to timings.csv and summary.md; each swept task gets sweep-TASK.png.
+
+    Exit 0 when every row passed, 1 otherwise, 2 on bad usage.
+    """
+    from ..batch.reports import counts
+    from ..batch.run import BatchOptions, run_batch
+
+    options = BatchOptions(
+        command=command.value, workers=workers, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout,
+        figures=not no_figures, junit=junit,
+    )
+    display = _Progress()
+    try:
+        result = run_batch(tasks, out, options, on_start=display.start, on_done=display.done)
+    finally:
+        display.stop()
+    c = counts(result.records)
+    typer.echo(
+        f"{len(result.records)} tasks: {c['passed']} passed, {c['failed']} failed, {c['error']} error "
+        f"in {result.wall_s:.1f} s; summary in {out / 'summary.csv'}"
+    )
+    if not result.all_passed:
+        raise typer.Exit(1)
