@@ -161,3 +161,18 @@ def test_plant_mismatch_sweep_runs_under_sim(tmp_path: Path) -> None:
     assert "realtime_factor" not in rows[0] and "wall_time_s" not in rows[0]
     assert (out / "base-1" / "sim.csv").is_file()
     assert "realtime_factor" in (out / "timings.csv").read_text(encoding="utf-8").splitlines()[0]
+
+
+def test_the_example_sweep_expands_to_its_grid():
+    """examples/sweep-needle-tilt.yaml is a valid task whose sweep gives 3 x 4 = 12 variants."""
+    from pathlib import Path
+
+    from suturecli.batch.sweep import sweep_values
+    from suturecli.task import load_task
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "sweep-needle-tilt.yaml"
+    sweep = load_task(path).task.sweep
+    assert sweep is not None
+    values = sweep_values(sweep)
+    assert len(values) == 12
+    assert sorted({v["tissue_tilt_y_deg"] for v in values}) == [-30.0, -10.0, 10.0, 30.0]

@@ -44,6 +44,12 @@ def _panel(ax, records: list[Record], name: str) -> None:  # ax: matplotlib Axes
                    label="infeasible / error", s=36)
     if ran:
         ax.set_yscale("log")
+    # markers on the axis transform do not take part in autoscaling: fit x to every swept value
+    xs_all = [r.entry.values[name] for r in records if name in r.entry.values]
+    if xs_all:
+        lo, hi = min(xs_all), max(xs_all)
+        pad = 0.05 * (hi - lo) if hi > lo else max(abs(lo) * 0.05, 1e-6)
+        ax.set_xlim(lo - pad, hi + pad)
     ax.set_xlabel(name)
     ax.set_ylabel("max error [m]")
     ax.grid(True, alpha=0.3)
