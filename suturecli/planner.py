@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+import pinocchio as pin
 
 from .arc import Arc, jaw_frames, plan_arc
 from .errors import InfeasibleError
@@ -89,8 +89,8 @@ def _transfer_path(arc_a: Arc, arc_b: Arc, grasp_rad: float, normal: np.ndarray,
         Gb, Rb = path_b(1.0 - u)
         w = time_law(u)[0]
         G = (1.0 - w)[:, None] * Ga + w[:, None] * Gb + (lift_m * np.sin(np.pi * u))[:, None] * normal
-        rel = Rotation.from_matrix(np.swapaxes(Ra, 1, 2) @ Rb).as_rotvec()
-        R = Ra @ Rotation.from_rotvec(rel * w[:, None]).as_matrix()
+        rel = np.swapaxes(Ra, 1, 2) @ Rb
+        R = np.stack([Ra[i] @ pin.exp3(wi * pin.log3(rel[i])) for i, wi in enumerate(w)])
         return G, R
 
     return path
