@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 import yaml
+from batch_tasks import small_task
 from typer.testing import CliRunner
 
 from suturecli.batch.collect import collect_items
@@ -18,16 +19,7 @@ from suturecli.cli import app
 from suturecli.errors import TaskError
 from suturecli.resources import robots_dir
 
-BASE: dict[str, Any] = {
-    "trocar": [0.52, 0.0, 0.15],
-    "tissue": {"normal": [0.0, 0.0, 1.0], "point": [0.6, 0.0, 0.05]},
-    "needle": {"radius": 0.0127},
-    "stitches": [{"entry": [0.6, 0.009, 0.05], "exit": [0.6, -0.009, 0.05]}],
-    "gains": {"k1": 40.0, "k2": 40.0},
-    "damping": {"sigma0": 1.0e-4, "p_s": 5.0e-6},
-    "motion": {"waypoints": 20, "transfer_waypoints": 10, "rate_hz": 50, "stitch_duration_s": 2.0},
-    "acceptance": {"tip_error_m": 1.0e-3, "rcm_error_m": 1.0e-3},
-}
+BASE: dict[str, Any] = small_task()
 
 
 def write_task(folder: Path, name: str, **sections: Any) -> Path:

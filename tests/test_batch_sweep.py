@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from batch_tasks import small_task
 from typer.testing import CliRunner
 
 from suturecli.batch.collect import variant_name
@@ -20,17 +21,7 @@ from suturecli.cli import app
 from suturecli.errors import TaskError
 from suturecli.task import Task, task_from_mapping
 
-BASE: dict[str, Any] = {
-    "name": "base",
-    "trocar": [0.52, 0.0, 0.15],
-    "tissue": {"normal": [0.0, 0.0, 1.0], "point": [0.6, 0.0, 0.05]},
-    "needle": {"radius": 0.0127},
-    "stitches": [{"entry": [0.6, 0.009, 0.05], "exit": [0.6, -0.009, 0.05]}],
-    "gains": {"k1": 40.0, "k2": 40.0},
-    "damping": {"sigma0": 1.0e-4, "p_s": 5.0e-6},
-    "motion": {"waypoints": 20, "transfer_waypoints": 10, "rate_hz": 50, "stitch_duration_s": 2.0},
-    "acceptance": {"tip_error_m": 1.0e-3, "rcm_error_m": 1.0e-3},
-}
+BASE: dict[str, Any] = small_task(name="base")
 
 
 def sweep_of(**section: Any) -> Sweep:
