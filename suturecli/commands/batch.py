@@ -46,7 +46,8 @@ class _Progress:
         self.progress.advance(self.task)
 
     def stop(self) -> None:
-        self.progress.stop()
+        if self.task is not None:  # stopping a display that never started prints a stray blank line
+            self.progress.stop()
 
 
 @handle_errors
