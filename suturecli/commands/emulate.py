@@ -27,8 +27,16 @@ def emulate(
     robot: Annotated[str, typer.Option("--robot", help="Robot name or robot YAML.")] = "tm5-700-lnd",
 ) -> None:
     """Serve a loopback TM5-700 and servo emulator. Example: suture emulate --record rec.csv --fault estop@2"""
+    import math
+
+    from ..errors import TaskError
     from ..hardware.emulator import Emulator, parse_fault
 
+    for option, port in (("--tm-port", tm_port), ("--modbus-port", modbus_port), ("--servo-port", servo_port)):
+        if not 0 <= port <= 65535:
+            raise TaskError(f"{option}: {port} is not a TCP port (0..65535; 0 = any free port)")
+    if not (math.isfinite(speed) and speed > 0.0):
+        raise TaskError(f"--speed: {speed:g} must be a positive number")
     faults = tuple(parse_fault(f) for f in (fault or []))
     emu = Emulator(robot, host=host, tm_port=tm_port, modbus_port=modbus_port, servo_port=servo_port,
                    speed=speed, record=record, faults=faults)

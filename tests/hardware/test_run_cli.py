@@ -254,3 +254,18 @@ def test_run_help_has_an_example():
         result = runner.invoke(app, [cmd, "--help"])
         assert result.exit_code == 0 and "Example: suture" in result.stdout
 
+
+
+def test_emulate_refuses_impossible_ports_and_speeds():
+    """`suture emulate` with a port outside 0..65535 or a non-positive speed exits 2 with one line."""
+    from typer.testing import CliRunner
+
+    from suturecli.cli import app
+
+    runner = CliRunner()
+    for args, needle in ((["--tm-port", "99999"], "--tm-port: 99999"), (["--speed", "0"], "--speed: 0"),
+                         (["--servo-port", "-1"], "--servo-port: -1")):
+        result = runner.invoke(app, ["emulate", *args])
+        assert result.exit_code == 2
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0]
