@@ -144,8 +144,9 @@ class Sim(_Section):
     rate_hz: Real = Field(default=1000.0, ge=100.0, le=20_000.0, description="control and physics rate [Hz]")
     control: Literal["task", "joint"] = "task"
     # Defaults: critically damped, wn = 30 rad/s on the arm (q1..q5, whose errors the RCM loop also
-    # corrects) and wn = 100 rad/s on q6..q8, the light joints that turn the instrument, where
-    # unmodelled damping would otherwise roll and tilt the needle.
+    # corrects) and wn = 200 rad/s on q6..q8, the light joints that turn the instrument, where
+    # unmodelled damping (0.5 N m s/rad against 0.2 N m of wrist torque) would otherwise roll and tilt
+    # the needle by ~1 mm.
     kp: Real | list[Real] = Field(default=[900.0] * 5 + [4.0e4] * 3, description="computed-torque Kp [1/s^2], scalar or 8")
     kd: Real | list[Real] = Field(default=[60.0] * 5 + [400.0] * 3, description="computed-torque Kd [1/s], scalar or 8")
     lead_in_s: Real = Field(default=0.5, ge=0.0, le=60.0, description="hold at the start pose before t = 0")
