@@ -145,10 +145,18 @@ def test_leaving_the_listen_node_stops(default_plan, program, tmp_path):
 def test_log_is_on_disk_during_the_run(default_plan, program, tmp_path):
     """run.csv holds the samples so far while the run is still going (each row flushed as it arrives)."""
     seen = []
-    out, _, _ = _run(default_plan, program, tmp_path,
-                     during=lambda e: seen.append(len((tmp_path / "run.csv").read_text().splitlines())))
-    assert out.completed and seen and seen[0] > 10
-    assert seen[0] < len((tmp_path / "run.csv").read_text().splitlines())
+
+    def watch(_emu) -> None:
+        # sample the file a few times while the run goes on (independent of how fast it starts)
+        for _ in range(6):
+            seen.append(len((tmp_path / "run.csv").read_text().splitlines()))
+            time.sleep(0.1)
+
+    out, _, _ = _run(default_plan, program, tmp_path, during=watch)
+    final = len((tmp_path / "run.csv").read_text().splitlines())
+    assert out.completed and len(seen) == 6
+    assert seen[-1] > seen[0] >= 1  # the file grows while the run is going
+    assert seen[-1] < final
 
 
 def _bump(joint: int, delta: float):
