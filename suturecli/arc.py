@@ -64,9 +64,13 @@ def plan_arc(
     return Arc(c, radius, b1, b2, n, th_f, th_g, th_g + direction * overshoot_rad, p, h, direction)
 
 
-def arc_angles(arc: Arc, waypoints: int) -> np.ndarray:
-    """Tip angles theta_i + k dtheta, k = 0..s, uniform in angle (eq. 29-30)."""
-    return arc.theta_entry + (arc.theta_end - arc.theta_entry) * np.arange(waypoints + 1) / waypoints
+def arc_theta(arc: Arc, u: np.ndarray | float) -> np.ndarray:
+    """Tip angle at path parameter u in [0, 1]: theta_i + u (theta_f - theta_i).
+
+    With u = k/s for waypoints k = 0..s this is eq. 29-30 (uniform steps in angle); between waypoints it
+    gives the tip's planned angle at any instant.
+    """
+    return arc.theta_entry + np.asarray(u, dtype=float) * (arc.theta_end - arc.theta_entry)
 
 
 def jaw_frames(arc: Arc, tip_theta: np.ndarray, grasp_rad: float) -> tuple[np.ndarray, np.ndarray]:

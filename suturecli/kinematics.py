@@ -60,15 +60,6 @@ class Kinematics:
             oMf[3].rotation.copy(),
         )
 
-    def shaft_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(p_P, p_tool) by forward kinematics only (cheaper than point_jacobians)."""
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q)
-        return (
-            pin.updateFramePlacement(model, data, self._f_P).translation.copy(),
-            pin.updateFramePlacement(model, data, self._f_tool).translation.copy(),
-        )
-
     def R_base_6prime(self) -> np.ndarray:
         """R_0^6' of eq. 34: the joint-6 frame at q6 = 0, from the last forward kinematics in data."""
         return self.data.oMi[5].rotation @ self._R_56

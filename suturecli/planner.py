@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .arc import Arc, jaw_frames, plan_arc
+from .arc import Arc, arc_theta, jaw_frames, plan_arc
 from .errors import InfeasibleError
 from .kinematics import Kinematics, needle_tip_offset
 from .robot import JOINT_NAMES, Robot, load_robot
@@ -66,8 +66,7 @@ class Plan:
 
 def _stitch_path(arc: Arc, grasp_rad: float) -> JawPath:
     def path(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        theta = arc.theta_entry + np.asarray(u) * (arc.theta_end - arc.theta_entry)
-        return jaw_frames(arc, theta, grasp_rad)
+        return jaw_frames(arc, arc_theta(arc, u), grasp_rad)
 
     return path
 
@@ -96,7 +95,7 @@ def _transfer_path(arc_a: Arc, arc_b: Arc, grasp_rad: float, normal: np.ndarray,
     return path
 
 
-def _build_segments(loaded: LoadedTask, arcs: list[Arc], tip_in_jaw: np.ndarray) -> list[Segment]:
+def _build_segments(loaded: LoadedTask, arcs: list[Arc]) -> list[Segment]:
     task = loaded.task
     grasp = math.radians(task.needle.grasp_deg)
     t_hat = unit_normal(task)
@@ -149,6 +148,19 @@ def _sample(plan_segs: list[Segment], rate_hz: float, tip_in_jaw: np.ndarray):
     return cat(ts), cat(qs), cat(qds), cat(qdds), cat(tips), cat(idx)
 
 
+def _check_transfers(loaded: LoadedTask, segs: list[Segment], tip_d: np.ndarray, seg_of: np.ndarray) -> None:
+    """Between throws the planned needle tip must stay out of the tissue."""
+    for i, seg in enumerate(segs):
+        if seg.kind != "transfer":
+            continue
+        depth = -float(surface_height(loaded, tip_d[seg_of == i]).min())
+        if depth > 1e-6:
+            raise InfeasibleError(
+                f"{seg.label}: the needle tip would pass {depth * 1e3:.2f} mm into the tissue; "
+                f"raise motion.clearance_m (now {loaded.task.motion.clearance_m:g} m)"
+            )
+
+
 def _check_speed(plan_segs: list[Segment], t: np.ndarray, qd: np.ndarray, seg_of: np.ndarray, robot: Robot) -> None:
     vmax = robot.limits.velocity
     ratio = np.abs(qd) / vmax
@@ -174,7 +186,7 @@ def plan_task(loaded: LoadedTask) -> Plan:
     arcs = [plan_arc(np.asarray(s.entry), np.asarray(s.exit), task.needle.radius, t_hat, overshoot)
             for s in task.stitches]
     tip_in_jaw = needle_tip_offset(task.needle.radius, math.radians(task.needle.grasp_deg))
-    segs = _build_segments(loaded, arcs, tip_in_jaw)
+    segs = _build_segments(loaded, arcs)
     solver = SegmentSolver(kin, loaded)
     G0, _ = segs[0].jaw_path(np.array([0.0]))
     candidates = start_candidates(kin, G0[0], solver.trocar)
@@ -196,6 +208,7 @@ def plan_task(loaded: LoadedTask) -> Plan:
         raise failure
     t_solved = time.perf_counter()
     t, q, qd, qdd, tip_d, seg_of = _sample(segs, task.motion.rate_hz, tip_in_jaw)
+    _check_transfers(loaded, segs, tip_d, seg_of)
     _check_speed(segs, t, qd, seg_of, robot)
     t_end = time.perf_counter()
     timings = {

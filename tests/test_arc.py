@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from suturecli.arc import arc_angles, jaw_frames, plan_arc
+from suturecli.arc import arc_theta, jaw_frames, plan_arc
 from suturecli.kinematics import needle_tip_offset
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
@@ -56,7 +56,7 @@ def test_jaw_frames_are_rotations_and_carry_the_tip_on_the_arc(inputs, grasp):
     """R_d = [x8 y8 z8] is a rotation with z8 = n, and G + R_d tip_offset is the tip on the arc (eq. 32-33)."""
     f, g, r, t = inputs
     arc = plan_arc(f, g, r, t)
-    theta = arc_angles(arc, 20)
+    theta = arc_theta(arc, np.arange(21) / 20)
     G, R = jaw_frames(arc, theta, grasp)
     for k in range(len(theta)):
         np.testing.assert_allclose(R[k].T @ R[k], np.eye(3), atol=1e-12)
@@ -68,6 +68,6 @@ def test_jaw_frames_are_rotations_and_carry_the_tip_on_the_arc(inputs, grasp):
 def test_waypoints_are_uniform_in_angle():
     """s waypoints split theta_i..theta_f into equal steps (eq. 29-30)."""
     arc = plan_arc(np.array([0.0, 0.009, 0.0]), np.array([0.0, -0.009, 0.0]), 0.0127, np.array([0, 0, 1.0]), 0.2)
-    th = arc_angles(arc, 400)
+    th = arc_theta(arc, np.arange(401) / 400)
     assert len(th) == 401
     np.testing.assert_allclose(np.diff(th), (arc.theta_end - arc.theta_entry) / 400, rtol=1e-12)
