@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import time
 
@@ -240,19 +241,24 @@ def test_record_holds_executed_joints(robot, tmp_path):
     assert last[7] == pytest.approx(0.2, abs=1e-3) and last[8] == pytest.approx(-0.1, abs=1e-3)
 
 
+@contextlib.contextmanager
 def _moving(robot, kind: str, **kw):
+    """An emulator moving the arm, with fault `kind` due 0.05 s into the motion; closed afterwards."""
     emu = Emulator(robot, speed=4.0, faults=[Fault(kind, 0.05)], **kw)
     emu.start()
     listen = TmListenClient("127.0.0.1", emu.tm_port)
-    listen.connect()
-    listen.send_script([ptp_joint_line(np.radians([30, 0, 0, 0, 0, 0]), 0.2)])
-    return emu, listen
+    try:
+        listen.connect()
+        listen.send_script([ptp_joint_line(np.radians([30, 0, 0, 0, 0, 0]), 0.2)])
+        yield emu, listen
+    finally:
+        listen.close()
+        emu.stop()
 
 
 def test_fault_estop(robot):
     """estop@T sets E-stop and error, stops the arm and leaves the listen node."""
-    emu, listen = _moving(robot, "estop")
-    try:
+    with _moving(robot, "estop") as (emu, listen):
         state = TmStateClient("127.0.0.1", emu.modbus_port)
         state.connect()
         _wait(lambda: state.read_status().estop)
@@ -261,15 +267,11 @@ def test_fault_estop(robot):
         assert np.array_equal(q, state.read_joints_rad()) and state.read_status().error
         assert not listen.in_listen_mode()
         state.close()
-    finally:
-        listen.close()
-        emu.stop()
 
 
 def test_fault_drop_closes_every_connection(robot):
     """drop@T closes the listen and Modbus connections; new connections are accepted."""
-    emu, listen = _moving(robot, "drop")
-    try:
+    with _moving(robot, "drop") as (emu, listen):
         state = TmStateClient("127.0.0.1", emu.modbus_port, timeout_s=0.3)
         state.connect()
         with pytest.raises(HardwareError, match="127.0.0.1"):
@@ -281,15 +283,11 @@ def test_fault_drop_closes_every_connection(robot):
         fresh.connect()
         fresh.close()
         state.close()
-    finally:
-        listen.close()
-        emu.stop()
 
 
 def test_fault_stall_freezes_feedback_but_not_motion(robot):
     """stall@T freezes the Modbus joint feedback while the arm keeps moving."""
-    emu, listen = _moving(robot, "stall")
-    try:
+    with _moving(robot, "stall") as (emu, _):
         state = TmStateClient("127.0.0.1", emu.modbus_port)
         state.connect()
         _wait(lambda: any(e.endswith("stall") for _, e in emu.events))
@@ -298,35 +296,24 @@ def test_fault_stall_freezes_feedback_but_not_motion(robot):
         assert np.array_equal(shown, state.read_joints_rad())
         assert emu.joints_rad()[0] > shown[0]
         state.close()
-    finally:
-        listen.close()
-        emu.stop()
 
 
 def test_fault_servo_sets_fault_status(robot):
     """servo@T makes the drives report a fault in their status register."""
     from suturecli.hardware.servo import ServoClient
 
-    emu, listen = _moving(robot, "servo")
-    try:
+    with _moving(robot, "servo") as (emu, _):
         client = ServoClient.open(f"127.0.0.1:{emu.servo_port}", robot.config.servo)
         _wait(lambda: all(client.read_state().faults))
         client.close()
-    finally:
-        listen.close()
-        emu.stop()
 
 
 def test_fault_garble_corrupts_checksums(robot):
     """garble@T makes every packet the robot sends fail its checksum."""
-    emu, listen = _moving(robot, "garble")
-    try:
+    with _moving(robot, "garble") as (emu, listen):
         _wait(lambda: emu.garble)
         with pytest.raises(HardwareError, match="checksum"):
             listen.query_status("00")
-    finally:
-        listen.close()
-        emu.stop()
 
 
 def test_parse_fault():
