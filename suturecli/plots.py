@@ -6,19 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .figure_kit import joint_grid, pyplot, save
 from .metrics import ToolTrace
 from .planner import Plan
 from .robot import JOINT_NAMES
 from .task import surface_point, unit_normal
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _floor(v: np.ndarray) -> np.ndarray:
@@ -37,7 +29,7 @@ def _segment_spans(ax, plan: Plan) -> None:
 def figure_errors(plan: Plan, t: np.ndarray, tip_err: np.ndarray, rcm_err: np.ndarray, path: Path,
                   title: str, limits: tuple[float, float] | None = None) -> None:
     """Tip and RCM error over time on a log axis, with the acceptance limits (paper Fig. 21/22)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for ax, err, name, lim in zip(axes, (tip_err, rcm_err), ("needle-tip error", "RCM error"),
                                   limits or (None, None)):
@@ -50,17 +42,14 @@ def figure_errors(plan: Plan, t: np.ndarray, tip_err: np.ndarray, rcm_err: np.nd
         ax.grid(True, which="both", alpha=0.3)
     axes[-1].set_xlabel("time [s] (grey: transfer between throws)")
     axes[0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
 
 
 def figure_joints(plan: Plan, t: np.ndarray, q: np.ndarray, path: Path, q_ref: np.ndarray | None = None) -> None:
     """Each joint angle against its position limits (optionally against a reference motion)."""
-    plt = _pyplot()
     lim = plan.robot.limits
-    fig, axes = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
-    for j, ax in enumerate(axes.T.ravel()):
+    fig, axes = joint_grid((11, 9))
+    for j, ax in enumerate(axes):
         ax.plot(t, np.degrees(q[:, j]), lw=1.2, label="measured" if q_ref is not None else "planned")
         if q_ref is not None:
             ax.plot(t, np.degrees(q_ref[:, j]), lw=1.0, ls="--", label="planned")
@@ -74,18 +63,13 @@ def figure_joints(plan: Plan, t: np.ndarray, q: np.ndarray, path: Path, q_ref: n
         ax.set_title(f"q{j + 1} {JOINT_NAMES[j]} (limits {np.degrees(lim.upper[j]):.0f} deg in red)",
                      fontsize=9)
         ax.set_ylabel("deg")
-        ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    axes[0].legend(fontsize=8)
+    save(fig, path)
 
 
 def figure_compensation(plan: Plan, path: Path) -> None:
     """Jaw-tip error after each compensation iteration, every waypoint (the paper's Fig. 13)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     tol = plan.loaded.task.compensation.tol_m
     all_err = [e for s in plan.segments for e in s.comp_errors]
@@ -118,9 +102,7 @@ def figure_compensation(plan: Plan, path: Path) -> None:
     ax3.set_ylabel("iterations")
     ax2.set_title("Converged error and iterations along the path")
     ax2.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
 
 
 def _tissue_patch(plan: Plan, centre: np.ndarray, size: float):
@@ -158,7 +140,7 @@ def _needle_snapshots(plan: Plan, q: np.ndarray, count: int) -> list[tuple[np.nd
 def figure_scene(plan: Plan, trace: ToolTrace, path: Path, q: np.ndarray | None = None) -> None:
     """3D view: tissue, trocar, shaft at several instants (left); needle, jaw and tip path against the
     ideal arc (right)."""
-    plt = _pyplot()
+    plt = pyplot()
     q = plan.q if q is None else q
     fig = plt.figure(figsize=(13, 6))
     trocar = plan.trocar
@@ -204,9 +186,7 @@ def figure_scene(plan: Plan, trace: ToolTrace, path: Path, q: np.ndarray | None 
         a.set_xlabel("x [m]")
         a.set_ylabel("y [m]")
         a.set_zlabel("z [m]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
 
 
 def plan_figures(plan: Plan, trace: ToolTrace, tip_err: np.ndarray, folder: Path) -> list[Path]:

@@ -11,20 +11,15 @@ STATUS_STYLE = {"passed": ("tab:green", "o"), "failed": ("tab:orange", "s")}
 
 def sweep_figure(records: list[Record], path: Path, title: str) -> None:
     """One panel per swept value: errors of runs that ran (log scale), red crosses for infeasible ones."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..figure_kit import pyplot, save
 
     names = list(dict.fromkeys(k for r in records for k in r.entry.values))
-    fig, axes = plt.subplots(len(names), 1, figsize=(7.0, 2.8 * len(names)), squeeze=False)
+    fig, axes = pyplot().subplots(len(names), 1, figsize=(7.0, 2.8 * len(names)), squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         _panel(ax, records, name)
     feasible = sum(r.outcome.status != "error" for r in records)
     fig.suptitle(f"{title}: {feasible} of {len(records)} variants feasible")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def _panel(ax, records: list[Record], name: str) -> None:  # ax: matplotlib Axes

@@ -7,8 +7,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..robot import JOINT_NAMES
-
 if TYPE_CHECKING:
     from ..planner import Plan
 
@@ -16,28 +14,19 @@ if TYPE_CHECKING:
 def run_figures(plan: Plan, path_t: np.ndarray, path_q: np.ndarray, tip_err: np.ndarray, rcm_err: np.ndarray,
                 folder: Path) -> list[Path]:
     """Write run_joints.png and run_errors.png (Agg backend); return their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..figure_kit import joint_grid, pyplot, save
 
     t_plan = plan.t - plan.t[0]
-    out = []
-    fig, axes = plt.subplots(4, 2, figsize=(10, 9), sharex=True)
-    for j, ax in enumerate(axes.T.ravel()):
+    fig, axes = joint_grid((10, 9))
+    for j, ax in enumerate(axes):
         ax.plot(t_plan, np.degrees(plan.q[:, j]), color="0.6", lw=2.5, label="planned")
         ax.plot(path_t, np.degrees(path_q[:, j]), color="C0", lw=1.0, label="measured")
-        ax.set_ylabel(f"{JOINT_NAMES[j]} [deg]")
-    axes[0, 0].legend(loc="best", fontsize=8)
-    for ax in axes[-1]:
-        ax.set_xlabel("plan time [s]")
-    fig.suptitle("suture run: measured against planned joints")
-    fig.tight_layout()
-    out.append(folder / "run_joints.png")
-    fig.savefig(out[-1], dpi=110)
-    plt.close(fig)
+        ax.set_ylabel("deg")
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle("suture run: measured against planned joints (plan time)")
+    out = [save(fig, folder / "run_joints.png")]
 
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, (a1, a2) = pyplot().subplots(2, 1, figsize=(8, 6), sharex=True)
     a1.plot(path_t, tip_err * 1e3, color="C3")
     a1.set_ylabel("needle tip error [mm]")
     a1.set_title("tip error during the run (cf. paper Fig. 21)")
@@ -47,8 +36,5 @@ def run_figures(plan: Plan, path_t: np.ndarray, path_q: np.ndarray, tip_err: np.
     a2.set_title("RCM error during the run (cf. paper Fig. 22)")
     for ax in (a1, a2):
         ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    out.append(folder / "run_errors.png")
-    fig.savefig(out[-1], dpi=110)
-    plt.close(fig)
+    out.append(save(fig, folder / "run_errors.png"))
     return out

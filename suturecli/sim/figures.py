@@ -6,20 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..figure_kit import joint_grid, pyplot, save
 from ..robot import JOINT_NAMES
 from .results import Evaluated
 from .runner import SimResult
 
 FIGURES = ("sim_errors.png", "sim_tracking.png", "sim_torques.png", "sim_snapshot.png")
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _mark_lead_in(ax, t: np.ndarray) -> None:
@@ -29,7 +21,7 @@ def _mark_lead_in(ax, t: np.ndarray) -> None:
 
 def plot_errors(result: SimResult, ev: Evaluated, limits: dict[str, float], path: Path) -> None:
     """Needle-tip and RCM error over time against the acceptance limits (paper Fig. 13, 21, 22)."""
-    plt = _pyplot()
+    plt = pyplot()
     t = result.log.t
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for ax, y, key, label in ((axes[0], ev.tip_error, "tip_error_m", "needle-tip error"),
@@ -44,36 +36,26 @@ def plot_errors(result: SimResult, ev: Evaluated, limits: dict[str, float], path
     s = ev.summary
     fig.suptitle(f"{s['task']}: simulated {s['control']} control, tip max {s.get('tip_error_max_m', np.nan) * 1e3:.3g} mm, "
                  f"RCM max {s.get('rcm_error_max_m', np.nan) * 1e3:.3g} mm")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_tracking(result: SimResult, path: Path) -> None:
     """Joint tracking error q_d - q per joint [mrad]."""
-    plt = _pyplot()
     log = result.log
-    fig, axes = plt.subplots(4, 2, figsize=(10, 8), sharex=True)
-    for j, ax in enumerate(axes.ravel()):
+    fig, axes = joint_grid()
+    for j, ax in enumerate(axes):
         _mark_lead_in(ax, log.t)
         ax.plot(log.t, (log.q_d[:, j] - log.q[:, j]) * 1e3, lw=0.7)
-        ax.set_title(JOINT_NAMES[j], fontsize=9)
         ax.set_ylabel("q_d - q [mrad]", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
     fig.suptitle("joint tracking error of computed torque (eq. 18)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
 
 
 def plot_torques(result: SimResult, effort: np.ndarray, path: Path) -> None:
     """Applied joint torques against the URDF effort limits, saturated samples marked."""
-    plt = _pyplot()
     log = result.log
-    fig, axes = plt.subplots(4, 2, figsize=(10, 8), sharex=True)
-    for j, ax in enumerate(axes.ravel()):
+    fig, axes = joint_grid()
+    for j, ax in enumerate(axes):
         ax.plot(log.t, log.tau[:, j], lw=0.7)
         for s in (-1.0, 1.0):
             ax.axhline(s * effort[j], color="r", ls="--", lw=0.8)
@@ -83,17 +65,12 @@ def plot_torques(result: SimResult, effort: np.ndarray, path: Path) -> None:
             ax.legend(fontsize=7, loc="upper right")
         ax.set_title(f"{JOINT_NAMES[j]} (limit {effort[j]:g} N m)", fontsize=9)
         ax.set_ylabel("tau [N m]", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
     fig.suptitle("joint torques against the effort limits")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
 
 
 def save_snapshot(image: np.ndarray, caption: str, path: Path) -> None:
-    plt = _pyplot()
+    plt = pyplot()
     h, w = image.shape[:2]
     fig = plt.figure(figsize=(w / 100, h / 100 + 0.4), dpi=100)
     ax = fig.add_axes((0.0, 0.0, 1.0, h / (h + 40)))
