@@ -73,26 +73,20 @@ def test_refused_port_names_host_and_port(tmp_path, closed_port):
     assert f"127.0.0.1:{closed_port}: connection refused" in _one_error_line(result)
 
 
-def test_wrong_protocol_on_listen_port(robot, tmp_path):
-    """--tm-port pointing at a Modbus server: exit 3, one line naming the port, before any motion."""
+@pytest.mark.parametrize("option, other, named", [
+    ("--tm-port", "modbus_port", "127.0.0.1:{port}"),
+    ("--modbus-port", "tm_port", "TM Modbus 127.0.0.1:{port}"),
+], ids=["listen-port-gets-modbus", "modbus-port-gets-listen-node"])
+def test_wrong_protocol_on_a_port(robot, tmp_path, option, other, named):
+    """A port answering the other protocol: exit 3, one line naming that port, before any motion."""
     with Emulator(robot) as emu:
+        port = getattr(emu, other)
         args = _args(emu, tmp_path, "--yes")
-        args[args.index("--tm-port") + 1] = str(emu.modbus_port)
+        args[args.index(option) + 1] = str(port)
         result = runner.invoke(app, args)
         assert emu.motion.started == []
     assert result.exit_code == 3
-    assert f"127.0.0.1:{emu.modbus_port}" in _one_error_line(result)
-
-
-def test_wrong_protocol_on_modbus_port(robot, tmp_path):
-    """--modbus-port pointing at the listen node: exit 3, one line naming the port."""
-    with Emulator(robot) as emu:
-        args = _args(emu, tmp_path, "--yes")
-        args[args.index("--modbus-port") + 1] = str(emu.tm_port)
-        result = runner.invoke(app, args)
-        assert emu.motion.started == []
-    assert result.exit_code == 3
-    assert f"TM Modbus 127.0.0.1:{emu.tm_port}" in _one_error_line(result)
+    assert named.format(port=port) in _one_error_line(result)
 
 
 def test_robot_not_in_listen_node(robot, tmp_path):
