@@ -44,15 +44,9 @@ def rcm_state(kin: Kinematics, q: np.ndarray, p_tool_d: np.ndarray, trocar: np.n
     lambda = (P_trocar - P).(P_tool - P)/|P_tool - P|^2 (eq. 1 equals this only at zero error), and
     J_RCM = (1 - lambda) J_P + lambda J_tool.
     """
-    p_P, p_tool, J_P, J_tool = kin.point_jacobians(q)
-    axis = p_tool - p_P
-    lam = float((trocar - p_P) @ axis / (axis @ axis))
-    p_rcm = p_P + lam * axis
-    J = np.zeros((6, ARM_DOF + 1))
-    J[:3, :ARM_DOF] = J_tool
-    J[3:, :ARM_DOF] = (1.0 - lam) * J_P + lam * J_tool
-    J[3:, ARM_DOF] = axis
-    return RcmState(p_tool_d - p_tool, trocar - p_rcm, lam, J)
+    ws = _workspace(kin)
+    lam = _newton_system(ws, q, p_tool_d, trocar)
+    return RcmState(ws.rhs[:3].copy(), ws.rhs[3:].copy(), lam, ws.J.copy())
 
 
 def damping_factor(J: np.ndarray, sigma0: float, p_s: float) -> tuple[float, float]:
@@ -119,13 +113,12 @@ class _Workspace:
         self.rhs = np.zeros(6)
 
 
-_WORKSPACES: dict[int, _Workspace] = {}
-
-
 def _workspace(kin: Kinematics) -> _Workspace:
-    ws = _WORKSPACES.get(id(kin.data))
-    if ws is None or ws.data is not kin.data:
-        ws = _WORKSPACES[id(kin.data)] = _Workspace(kin)
+    # kept on the Kinematics object: its lifetime, its data, no global cache
+    ws = getattr(kin, "_rcm_workspace", None)
+    if ws is None:
+        ws = _Workspace(kin)
+        kin._rcm_workspace = ws  # type: ignore[attr-defined]
     return ws
 
 
