@@ -30,6 +30,9 @@ def compensate_tip(
 ) -> Compensated:
     """Iterate cmd_0 = target, e_k = target - tip(solve(cmd_k)), cmd_{k+1} = cmd_k + e_k (eq. 37-38).
 
+    The scalar form for one target; `waypoints.SegmentSolver` runs the same recursion over a whole
+    segment (iterations 3.. batched) and is what the planner uses.
+
     `solve(cmd)` places P_tool at cmd with the shaft through the trocar and the wrist at R_d (steps
     3-4); `tip_of(q)` is the full 8-joint forward kinematics of the jaw tip.
     """
@@ -43,7 +46,12 @@ def compensate_tip(
         if err < tol:
             return Compensated(q, np.array(errors), k)
         cmd = cmd + e
-    raise InfeasibleError(
-        f"{where}tip compensation did not converge: {errors[-1]:.2e} m after {max_iterations} iterations "
+    raise not_converged(where, errors[-1], max_iterations)
+
+
+def not_converged(where: str, last_error_m: float, max_iterations: int) -> InfeasibleError:
+    """The error for a waypoint whose compensation did not reach its tolerance."""
+    return InfeasibleError(
+        f"{where}tip compensation did not converge: {last_error_m:.2e} m after {max_iterations} iterations "
         f"(compensation.max_iterations)"
     )

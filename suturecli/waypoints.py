@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from .compensation import not_converged
 from .errors import InfeasibleError
 from .kinematics import ARM_DOF, LWA, Kinematics
 from .rcm import MAX_JOINT_STEP_RAD, MAX_STEP_M, solve_rcm_position
@@ -194,10 +195,7 @@ class SegmentSolver:
             active[idx] = norm >= self.tol
         if active.any():
             w = int(np.flatnonzero(active)[0])
-            raise InfeasibleError(
-                f"{where[w]}tip compensation did not converge: {errors[w][-1]:.2e} m after {self.max_iter} "
-                f"iterations (compensation.max_iterations)"
-            )
+            raise not_converged(where[w], errors[w][-1], self.max_iter)
         self._check(q_it, R_d, where)
         return q_it, [np.array(e) for e in errors]
 
