@@ -8,16 +8,20 @@ Two figures per worker count:
   what a CI job sees;
 - steady state: from the first job's start to the last job's end inside the workers, what the pool
   delivers once running (the ~1 s worker start-up does not divide by the worker count).
-With --repeat R the worker counts are interleaved R times and the best run of each is reported, with the
-load average, because other work on a shared machine only ever slows a run down. The script also checks
-that summary.csv is byte-identical for every run.
+Every batch runs in a fresh interpreter (this script with --one), as in a CI job: its worker pool starts
+cold, and no fork server or import cache survives from an earlier run. With --repeat R the worker counts
+are interleaved R times and the best run of each is reported (with all runs and the load average), because
+other work on a shared machine only ever slows a run down. The script also checks that summary.csv is
+byte-identical for every run.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -56,7 +60,18 @@ def write_copies(task: Path, count: int, folder: Path) -> list[str]:
 
 
 def measure(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> Run:
-    """One batch: its timings, summary.csv bytes and row statuses."""
+    """One batch in a fresh interpreter: its timings, summary.csv bytes and row statuses."""
+    argv = [sys.executable, __file__, "--one", str(out), "--command", command, "--workers", str(workers)]
+    if not figures:
+        argv.append("--no-figures")
+    done = subprocess.run([*argv, *paths], check=True, capture_output=True, text=True)
+    timing = json.loads(done.stdout.splitlines()[-1])
+    return Run(timing["wall_s"], timing["span_s"], timing["job_s"], (out / "summary.csv").read_bytes(),
+               timing["statuses"])
+
+
+def measure_here(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> dict[str, object]:
+    """The --one mode: run the batch in this process and time it."""
     ends: list[tuple[float, float]] = []  # (end, job wall) as the parent sees each row arrive
 
     def done(record: Record) -> None:
@@ -67,7 +82,7 @@ def measure(paths: list[str], out: Path, command: str, workers: int, figures: bo
     wall = time.perf_counter() - start
     span = max(e for e, _ in ends) - min(e - w for e, w in ends)
     job = sum(w for _, w in ends) / len(ends)
-    return Run(wall, span, job, (out / "summary.csv").read_bytes(), [r.outcome.status for r in result.records])
+    return {"wall_s": wall, "span_s": span, "job_s": job, "statuses": [r.outcome.status for r in result.records]}
 
 
 def report(runs: dict[int, list[Run]], count: int) -> None:
@@ -94,7 +109,12 @@ def main() -> int:
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     parser.add_argument("--no-figures", action="store_true", help="skip the per-task figures (batch default: on)")
     parser.add_argument("--repeat", type=int, default=1, help="interleaved repetitions; the best is reported")
+    parser.add_argument("--one", type=Path, help=argparse.SUPPRESS)  # child mode: one batch into this folder
+    parser.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.one is not None:
+        print(json.dumps(measure_here(args.paths, args.one, args.command, int(args.workers), not args.no_figures)))
+        return 0
     counts = [int(w) for w in args.workers.split(",")]
     print(f"command: {args.command}  tasks: {args.count} x {args.task.name}  figures: {not args.no_figures}  "
           f"cores: {default_workers()}")

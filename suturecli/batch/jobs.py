@@ -9,7 +9,6 @@ same payload, which is why their results agree.
 from __future__ import annotations
 
 import json
-import os
 import tempfile
 import threading
 import time
@@ -163,20 +162,9 @@ def run_job(job: Job, dest: str | None = None) -> Outcome:
         return replace(outcome, files={}, written=True)
 
 
-def warm_up(command: str = "plan", figures: bool = False) -> None:
-    """Pool initializer: import what `command` needs once per worker, before its first job is timed."""
-    # N single-job processes already fill N cores; threaded BLAS on top would only oversubscribe them.
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-    import numpy  # noqa: F401
+def warm_up() -> None:
+    """Pool initializer: everything a job imports, loaded before its first job is timed.
 
-    from ..commands import plan  # noqa: F401
-    from ..planner import plan_task  # noqa: F401
-
-    if command == "sim":
-        from ..sim import runner  # noqa: F401
-    if figures:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot
+    A no-op in a worker forked from a fork server that preloaded `worker_init`; the import under spawn.
+    """
+    from . import worker_init  # noqa: F401

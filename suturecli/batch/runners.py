@@ -7,6 +7,7 @@ Both runners call `jobs.run_job` on the same self-contained payloads and report 
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import re
 import uuid
@@ -20,7 +21,7 @@ from .jobs import Job, Outcome, error_outcome, run_job, warm_up
 
 OnDone = Callable[[Job, Outcome], None]
 JobFn = Callable[[Job, "str | None"], Outcome]
-_SPAWN = multiprocessing.get_context("spawn")
+WORKER_PRELOAD = "suturecli.batch.worker_init"
 SCHEDULER_PATTERN = re.compile(r"^tcp://[^\s/:]+:\d{1,5}$")
 
 
@@ -32,15 +33,40 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def start_pool(workers: int, command: str = "plan", figures: bool = False) -> ProcessPoolExecutor:
-    """A pool of `workers` spawned processes that start and warm up now, while the caller prepares jobs.
+def worker_context() -> multiprocessing.context.BaseContext:
+    """How worker processes start: from a fork server that preloaded `worker_init`, else spawned.
 
-    Spawn, not fork: Pinocchio/PyBullet state must never be forked mid-use.
+    Never a plain fork of this process: its Pinocchio/PyBullet state and threads (the progress display)
+    must not be forked mid-use. The fork server is a fresh single-threaded interpreter that only imports;
+    it starts with the first pool and serves every later pool of this process.
     """
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_SPAWN, initializer=warm_up,
-                               initargs=(command, figures))
-    for _ in range(workers):
-        pool.submit(int)  # with no idle worker, each submit spawns one more process
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([WORKER_PRELOAD])  # no effect once the server is running
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def start_worker_server() -> multiprocessing.context.BaseContext:
+    """The worker context, its fork server (if any) already starting its preload in the background.
+
+    Call it as early as possible: the ~1 s preload then overlaps whatever the caller does next.
+    """
+    context = worker_context()
+    if context.get_start_method() == "forkserver":
+        multiprocessing.forkserver.ensure_running()
+    return context
+
+
+def start_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of `workers` processes that warm up now, while the caller prepares the jobs."""
+    context = start_worker_server()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=warm_up)
+    if context.get_start_method() != "forkserver":
+        for _ in range(workers):
+            pool.submit(int)  # with no idle worker, each submit spawns one more process
+    # Under the fork server the workers are forked at the first submits (which wait for the preload), so
+    # nothing here blocks the caller.
     return pool
 
 
@@ -71,7 +97,7 @@ def run_local(
 
 
 def _run_isolated(job: Job, dest_root: Path | None, fn: JobFn) -> Outcome:
-    with ProcessPoolExecutor(max_workers=1, mp_context=_SPAWN) as pool:
+    with ProcessPoolExecutor(max_workers=1, mp_context=worker_context()) as pool:
         fut = pool.submit(fn, job, _dest(dest_root, job))
         if isinstance(fut.exception(), BrokenProcessPool):
             return error_outcome("worker process died while running this task (crash in native code or out of memory)")

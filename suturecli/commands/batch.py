@@ -83,6 +83,10 @@ def batch(
 
     Exit 0 when every row passed, 1 otherwise, 2 on bad usage.
     """
+    if scheduler is None:
+        from ..batch.runners import start_worker_server
+
+        start_worker_server()  # the workers' ~1 s preload overlaps the imports and task checks below
     from ..batch.reports import counts
     from ..batch.run import BatchOptions, run_batch
 
