@@ -1,11 +1,12 @@
 """Throughput of `suture batch` on the local pool: the same N tasks with 1 and with 2 (or more) workers.
 
 Run:  /work/venv/bin/python benchmarks/batch_throughput.py [--command sim|plan] [--count 4] [--task FILE]
-                                                           [--repeat R] [--no-figures]
+                                                           [--repeat R] [--no-figures] [--via api|cli]
 
 Two figures per worker count:
 - end to end: call to return of `run_batch` (pool start-up, worker imports, reports and shutdown included),
-  what a CI job sees;
+  or with --via cli the whole `suture batch` process (interpreter start and CLI imports too), what a CI
+  job sees;
 - steady state: from the first job's start to the last job's end inside the workers, what the pool
   delivers once running (the ~1 s worker start-up does not divide by the worker count).
 Every batch runs in a fresh interpreter (this script with --one), as in a CI job: its worker pool starts
@@ -18,6 +19,7 @@ byte-identical for every run.
 from __future__ import annotations
 
 import argparse
+import csv
 import importlib.util
 import json
 import os
@@ -57,6 +59,23 @@ def write_copies(task: Path, count: int, folder: Path) -> list[str]:
         path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
         paths.append(str(path))
     return paths
+
+
+def measure_cli(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> Run:
+    """One `suture batch` process timed from outside: interpreter start, CLI imports and exit included."""
+    argv = [sys.executable, "-m", "suturecli", "batch", *paths, "--command", command, "--workers", str(workers),
+            "--out", str(out)]
+    if not figures:
+        argv.append("--no-figures")
+    start = time.perf_counter()
+    done = subprocess.run(argv, check=False, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if done.returncode not in (0, 1):
+        raise SystemExit(f"suture batch exited {done.returncode}: {done.stderr.strip()[-300:]}")
+    with (out / "timings.csv").open(encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    job = sum(float(r["job_wall_s"]) for r in rows) / len(rows)
+    return Run(wall, float("nan"), job, (out / "summary.csv").read_bytes(), [r["status"] for r in rows])
 
 
 def measure(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> Run:
@@ -109,6 +128,8 @@ def main() -> int:
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     parser.add_argument("--no-figures", action="store_true", help="skip the per-task figures (batch default: on)")
     parser.add_argument("--repeat", type=int, default=1, help="interleaved repetitions; the best is reported")
+    parser.add_argument("--via", choices=("api", "cli"), default="api",
+                        help="api: time run_batch in a fresh interpreter; cli: time a whole `suture batch` process")
     parser.add_argument("--one", type=Path, help=argparse.SUPPRESS)  # child mode: one batch into this folder
     parser.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -117,7 +138,7 @@ def main() -> int:
         return 0
     counts = [int(w) for w in args.workers.split(",")]
     print(f"command: {args.command}  tasks: {args.count} x {args.task.name}  figures: {not args.no_figures}  "
-          f"cores: {default_workers()}")
+          f"cores: {default_workers()}  timed: {'suture batch process' if args.via == 'cli' else 'run_batch'}")
     if args.command == "plan" and not sim_ready:
         print("note: suture sim is not available in this checkout; measuring with plan")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
@@ -126,7 +147,8 @@ def main() -> int:
         paths = write_copies(args.task, args.count, Path(tmp))
         for r in range(args.repeat):
             for w in counts:
-                runs[w].append(measure(paths, Path(tmp) / f"out-{w}-{r}", args.command, w, not args.no_figures))
+                one = measure_cli if args.via == "cli" else measure
+                runs[w].append(one(paths, Path(tmp) / f"out-{w}-{r}", args.command, w, not args.no_figures))
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     report(runs, args.count)
     summaries = [r.summary for rs in runs.values() for r in rs]
