@@ -37,7 +37,7 @@ def worker_state(job: Job, dest: str | None) -> Outcome:
         "pid": os.getpid(),
         "blas": os.environ.get("OPENBLAS_NUM_THREADS"),
         "backend": os.environ.get("MPLBACKEND"),
-        "loaded": all(m in sys.modules for m in ("pinocchio", "pybullet", "matplotlib.pyplot", "suturecli.planner")),
+        "loaded": all(m in sys.modules for m in ("pinocchio", "pybullet", "matplotlib.pyplot", "suturecli.planner", "suturecli.sim.runner")),
     }
     return Outcome("passed", message=repr(state))
 

@@ -8,6 +8,7 @@ same payload, which is why their results agree.
 
 from __future__ import annotations
 
+import importlib
 import json
 import tempfile
 import threading
@@ -162,9 +163,15 @@ def run_job(job: Job, dest: str | None = None) -> Outcome:
         return replace(outcome, files={}, written=True)
 
 
-def warm_up() -> None:
-    """Pool initializer: everything a job imports, loaded before its first job is timed.
+def worker_preloads(figures: bool) -> list[str]:
+    """The modules a local worker imports before its first job: the pipeline, and matplotlib if it draws."""
+    return ["suturecli.batch.preload_pipeline"] + (["suturecli.batch.preload_figures"] if figures else [])
 
-    A no-op in a worker forked from a fork server that preloaded `worker_init`; the import under spawn.
+
+def warm_up(figures: bool = True) -> None:
+    """Pool initializer: import `worker_preloads`, so they are loaded before the first job is timed.
+
+    A no-op in a worker forked from a fork server that preloaded them; the import itself under spawn.
     """
-    from . import worker_init  # noqa: F401
+    for name in worker_preloads(figures):
+        importlib.import_module(name)

@@ -130,7 +130,7 @@ def run_batch(
         where = f"Dask cluster {options.scheduler}"
     else:
         workers = options.workers or default_workers()
-        runner = start_pool(workers)
+        runner = start_pool(workers, options.figures)
         where = f"a local pool of {workers} worker(s)"
     try:
         try:

@@ -17,11 +17,10 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from ..errors import TaskError
-from .jobs import Job, Outcome, error_outcome, run_job, warm_up
+from .jobs import Job, Outcome, error_outcome, run_job, warm_up, worker_preloads
 
 OnDone = Callable[[Job, Outcome], None]
 JobFn = Callable[[Job, "str | None"], Outcome]
-WORKER_PRELOAD = "suturecli.batch.worker_init"
 SCHEDULER_PATTERN = re.compile(r"^tcp://[^\s/:]+:\d{1,5}$")
 
 
@@ -33,35 +32,36 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def worker_context() -> multiprocessing.context.BaseContext:
-    """How worker processes start: from a fork server that preloaded `worker_init`, else spawned.
+def worker_context(figures: bool = True) -> multiprocessing.context.BaseContext:
+    """How worker processes start: from a fork server that preloaded `worker_preloads`, else spawned.
 
     Never a plain fork of this process: its Pinocchio/PyBullet state and threads (the progress display)
     must not be forked mid-use. The fork server is a fresh single-threaded interpreter that only imports;
-    it starts with the first pool and serves every later pool of this process.
+    it starts with the first pool and serves every later pool of this process (whose initializer imports
+    whatever that first preload left out).
     """
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([WORKER_PRELOAD])  # no effect once the server is running
+        context.set_forkserver_preload(worker_preloads(figures))  # no effect once the server is running
         return context
     return multiprocessing.get_context("spawn")
 
 
-def start_worker_server() -> multiprocessing.context.BaseContext:
+def start_worker_server(figures: bool = True) -> multiprocessing.context.BaseContext:
     """The worker context, its fork server (if any) already starting its preload in the background.
 
     Call it as early as possible: the ~1 s preload then overlaps whatever the caller does next.
     """
-    context = worker_context()
+    context = worker_context(figures)
     if context.get_start_method() == "forkserver":
         multiprocessing.forkserver.ensure_running()
     return context
 
 
-def start_pool(workers: int) -> ProcessPoolExecutor:
+def start_pool(workers: int, figures: bool = True) -> ProcessPoolExecutor:
     """A pool of `workers` processes that warm up now, while the caller prepares the jobs."""
-    context = start_worker_server()
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=warm_up)
+    context = start_worker_server(figures)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=warm_up, initargs=(figures,))
     if context.get_start_method() != "forkserver":
         for _ in range(workers):
             pool.submit(int)  # with no idle worker, each submit spawns one more process

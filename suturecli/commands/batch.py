@@ -86,7 +86,8 @@ def batch(
     if scheduler is None:
         from ..batch.runners import start_worker_server
 
-        start_worker_server()  # the workers' ~1 s preload overlaps the imports and task checks below
+        # The workers' ~1 s preload then overlaps the imports and task checks below.
+        start_worker_server(figures=not no_figures)
     from ..batch.reports import counts
     from ..batch.run import BatchOptions, run_batch
 

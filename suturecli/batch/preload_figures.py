@@ -1,0 +1,19 @@
+"""What a local batch worker that draws per-task figures loads besides the pipeline: matplotlib (Agg).
+
+A second fork-server preload (see `preload_pipeline`), left out of `--no-figures` batches, whose workers
+then start ~0.25 s sooner.
+"""
+
+from __future__ import annotations
+
+import gc
+
+from . import preload_pipeline  # noqa: F401  first: headless, single-threaded
+
+# isort: split
+import matplotlib.pyplot  # noqa: F401  (after the pipeline's environment settings)
+
+from ..plots import plan_figures  # noqa: F401
+from ..sim.figures import sim_figures  # noqa: F401
+
+gc.freeze()  # as in preload_pipeline
