@@ -133,6 +133,9 @@ def test_sweep_batch_gives_value_columns_error_rows_and_a_png(tmp_path: Path) ->
     assert "variant 0" in rows[0]["message"] and "needle diameter" in rows[0]["message"]
     png = out / "sweep-base.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (out / "summary.md").read_text(encoding="utf-8").splitlines()
+    assert "| run | trocar_dy_m | needle_radius_m | status |" in md[5]
+    assert md[7].startswith("| base-0 | 0 | 0.008 | error |") and "![sweep](sweep-base.png)" in md
 
 
 def test_plant_mismatch_sweep_runs_under_sim(tmp_path: Path) -> None:

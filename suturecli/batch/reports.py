@@ -92,24 +92,26 @@ def _fmt(value: Any) -> str:
 
 def summary_md_text(records: list[Record], command: str, where: str, wall_s: float,
                     figures: list[str] | None = None) -> str:
-    """summary.md: counts, throughput and one table row per task (includes wall-clock times)."""
+    """summary.md: counts, throughput and one table row per task (swept values, errors, wall-clock time)."""
     c = counts(records)
     rate = len(records) / wall_s * 60.0 if wall_s > 0 else 0.0
+    value_cols = _ordered_keys([r.entry.values for r in records])
+    head = ["run", *value_cols, "status", "tip error max [m]", "RCM error max [m]", "job wall [s]", "message"]
     lines = [
         f"# suture batch: {command}",
         "",
         f"{len(records)} tasks: {c['passed']} passed, {c['failed']} failed, {c['error']} error.",
         f"Wall time {wall_s:.1f} s on {where} ({rate:.1f} tasks/min).",
         "",
-        "| run | status | tip error max [m] | RCM error max [m] | job wall [s] | message |",
-        "|---|---|---|---|---|---|",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
     ]
     for r in records:
         s = r.outcome.summary or {}
-        lines.append(
-            f"| {_md_escape(r.entry.run)} | {r.outcome.status} | {_fmt(s.get('tip_error_max_m'))} | "
-            f"{_fmt(s.get('rcm_error_max_m'))} | {r.outcome.wall_s:.2f} | {_md_escape(r.outcome.message)} |"
-        )
+        cells = [_md_escape(r.entry.run), *(_fmt(r.entry.values.get(k)) for k in value_cols), r.outcome.status,
+                 _fmt(s.get("tip_error_max_m")), _fmt(s.get("rcm_error_max_m")), f"{r.outcome.wall_s:.2f}",
+                 _md_escape(r.outcome.message)]
+        lines.append("| " + " | ".join(cells) + " |")
     for fig in figures or []:
         lines += ["", f"![sweep]({fig})"]
     return "\n".join(lines) + "\n"
