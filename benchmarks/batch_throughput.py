@@ -61,12 +61,15 @@ def write_copies(task: Path, count: int, folder: Path) -> list[str]:
     return paths
 
 
+def _batch_flags(command: str, workers: int, figures: bool) -> list[str]:
+    """--command, --workers and --no-figures, spelled the same for `suture batch` and this script's --one."""
+    return ["--command", command, "--workers", str(workers), *([] if figures else ["--no-figures"])]
+
+
 def measure_cli(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> Run:
     """One `suture batch` process timed from outside: interpreter start, CLI imports and exit included."""
-    argv = [sys.executable, "-m", "suturecli", "batch", *paths, "--command", command, "--workers", str(workers),
+    argv = [sys.executable, "-m", "suturecli", "batch", *paths, *_batch_flags(command, workers, figures),
             "--out", str(out)]
-    if not figures:
-        argv.append("--no-figures")
     start = time.perf_counter()
     done = subprocess.run(argv, check=False, capture_output=True, text=True)
     wall = time.perf_counter() - start
@@ -80,10 +83,8 @@ def measure_cli(paths: list[str], out: Path, command: str, workers: int, figures
 
 def measure(paths: list[str], out: Path, command: str, workers: int, figures: bool) -> Run:
     """One batch in a fresh interpreter: its timings, summary.csv bytes and row statuses."""
-    argv = [sys.executable, __file__, "--one", str(out), "--command", command, "--workers", str(workers)]
-    if not figures:
-        argv.append("--no-figures")
-    done = subprocess.run([*argv, *paths], check=True, capture_output=True, text=True)
+    argv = [sys.executable, __file__, "--one", str(out), *_batch_flags(command, workers, figures), *paths]
+    done = subprocess.run(argv, check=True, capture_output=True, text=True)
     timing = json.loads(done.stdout.splitlines()[-1])
     return Run(timing["wall_s"], timing["span_s"], timing["job_s"], (out / "summary.csv").read_bytes(),
                timing["statuses"])

@@ -141,23 +141,21 @@ class _Parser:
         self.out.commands.append(Ptp(np.radians(np.array(vals[:6])), vals[6] / 100.0))
         return True
 
-    def _StopAndClearBuffer(self, no: int, args: list[str]) -> bool:
+    def _now_or_queued(self, args: list[str], priority: str, queued: QueuedStop | ScriptExit) -> bool:
+        """`F(0)` acts at once (a priority command); `F()` is queued behind the motion already sent."""
         if args == ["0"]:
-            self.out.priority.append("stop")
+            self.out.priority.append(priority)
         elif args in ([], [""]):
-            self.out.commands.append(QueuedStop())
+            self.out.commands.append(queued)
         else:
             return False
         return True
 
+    def _StopAndClearBuffer(self, no: int, args: list[str]) -> bool:
+        return self._now_or_queued(args, "stop", QueuedStop())
+
     def _ScriptExit(self, no: int, args: list[str]) -> bool:
-        if args == ["0"]:
-            self.out.priority.append("exit")
-        elif args in ([], [""]):
-            self.out.commands.append(ScriptExit())
-        else:
-            return False
-        return True
+        return self._now_or_queued(args, "exit", ScriptExit())
 
 
 def parse_script(script: str, dt_unit: str = "s", min_segment_s: float = 0.025) -> ParsedScript:
