@@ -39,10 +39,10 @@ from typing import NamedTuple
 
 import yaml
 
+from suturecli.batch.engine import BatchOptions, run_batch
 from suturecli.batch.reports import Record
-from suturecli.batch.run import BatchOptions, run_batch
 from suturecli.batch.runners import default_workers
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 
 class Run(NamedTuple):
@@ -130,7 +130,7 @@ def report(runs: dict[int, list[Run]], count: int) -> float:
 
 
 def main() -> int:
-    sim_ready = importlib.util.find_spec("suturecli.commands.sim") is not None
+    sim_ready = importlib.util.find_spec("suturecli.workflows.sim_job") is not None
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--command", choices=("plan", "sim"), default="sim" if sim_ready else "plan")
     parser.add_argument("--count", type=int, default=4, help="tasks per batch")

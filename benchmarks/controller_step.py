@@ -34,14 +34,14 @@ from pathlib import Path
 import numpy as np
 from controller_floor import controller_calls
 
-from suturecli.kinematics import Kinematics
+from suturecli.model.kinematics import Kinematics
 from suturecli.planning.planner import plan_task
-from suturecli.resources import default_task_path
 from suturecli.sim.config import resolve_settings
 from suturecli.sim.observer import observer_gain
 from suturecli.sim.references import build_timeline, joint_reference, tool_reference
 from suturecli.sim.runner import build_controller, run_sim
-from suturecli.task import load_task
+from suturecli.spec.resources import default_task_path
+from suturecli.spec.task_file import load_task
 
 
 def per_step_us(make_step, windows: list[range], x: np.ndarray) -> float:

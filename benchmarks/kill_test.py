@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from suturecli.hardware.emulator import Emulator
-from suturecli.hardware.record import kill_trial
+from suturecli.emulator.recording import kill_trial
+from suturecli.emulator.server import Emulator
 from suturecli.planning.planner import plan_task
 from suturecli.planning.segment import SUTURE
-from suturecli.resources import default_task_path
-from suturecli.task import load_task
+from suturecli.spec.resources import default_task_path
+from suturecli.spec.task_file import load_task
 
 
 def main() -> None:

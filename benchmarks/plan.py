@@ -20,8 +20,8 @@ def main() -> None:
     args = parser.parse_args()
 
     from suturecli.planning.planner import plan_task
-    from suturecli.resources import default_task_path
-    from suturecli.task import load_task
+    from suturecli.spec.resources import default_task_path
+    from suturecli.spec.task_file import load_task
 
     loaded = load_task(args.task or default_task_path())
     plan_task(loaded)  # warm caches: robot model, imports

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from suturecli.hardware.emulator import FAULT_KINDS, Emulator, Fault
-from suturecli.hardware.record import read_record, record_errors
+from suturecli.emulator.recording import read_record, record_errors
+from suturecli.emulator.server import FAULT_KINDS, Emulator, Fault
 from suturecli.planning.planner import plan_task
-from suturecli.resources import default_task_path
-from suturecli.task import load_task
+from suturecli.spec.resources import default_task_path
+from suturecli.spec.task_file import load_task
 
 SUTURE = str(Path(sys.executable).with_name("suture"))
 
@@ -35,7 +35,7 @@ def run_cli(emu: Emulator, task: Path, out: Path) -> subprocess.CompletedProcess
 
 
 def record_vs_plan(plan, record: Path, t0: float) -> dict:
-    """Tip and RCM error of the executed record over the path (suturecli.hardware.record.record_errors)."""
+    """Tip and RCM error of the executed record over the path (suturecli.emulator.recording.record_errors)."""
     t, q = read_record(record)
     err = record_errors(plan, t, q, t0)
     return {"record_rows_on_path": err.rows, "record_delay_s": err.delay_s,

@@ -29,14 +29,14 @@ from pathlib import Path
 import numpy as np
 from controller_floor import controller_calls
 
-from suturecli.kinematics import Kinematics
+from suturecli.model.kinematics import Kinematics
 from suturecli.planning.planner import plan_task
-from suturecli.resources import default_task_path
 from suturecli.sim.config import resolve_settings
 from suturecli.sim.references import build_timeline, tool_reference
 from suturecli.sim.runner import build_controller, build_load, build_plant, run_sim
-from suturecli.sim.tissue_params import TissueModel
-from suturecli.task import load_task
+from suturecli.spec.resources import default_task_path
+from suturecli.spec.task_file import load_task
+from suturecli.spec.tissue_params import TissueModel
 
 
 def bare_step_us(plan, settings, steps: int) -> float:

@@ -38,15 +38,16 @@ import numpy as np
 import yaml
 
 from suturecli.batch.sweep import apply_values, sweep_values
-from suturecli.batch.sweep_model import Sweep
-from suturecli.commands.sim import execute_sim
 from suturecli.errors import DivergenceError, InfeasibleError, TaskError
-from suturecli.kinematics import Kinematics
+from suturecli.model.kinematics import Kinematics
 from suturecli.planning.planner import plan_task
-from suturecli.resources import bundled_tasks, default_task_path
 from suturecli.sim.tissue import NeedleTissue, needle_tissue_for_task
-from suturecli.sim.tissue_params import TissueModel
-from suturecli.task import load_task, unit_normal
+from suturecli.spec.resources import bundled_tasks, default_task_path
+from suturecli.spec.sweep_model import Sweep
+from suturecli.spec.task import unit_normal
+from suturecli.spec.task_file import load_task
+from suturecli.spec.tissue_params import TissueModel
+from suturecli.workflows.sim_job import execute_sim
 
 CASES = (("scale 1.00", TissueModel(), 1.0), ("scale 1.15", TissueModel(), 1.15), ("kind none", TissueModel(kind="none"), 1.0))
 

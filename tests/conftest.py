@@ -13,21 +13,21 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 @pytest.fixture(scope="session")
 def robot():
-    from suturecli.robot import load_robot
+    from suturecli.model.robot import load_robot
 
     return load_robot("tm5-700-lnd")
 
 
 @pytest.fixture()
 def kin(robot):
-    from suturecli.kinematics import Kinematics
+    from suturecli.model.kinematics import Kinematics
 
     return Kinematics(robot)
 
 
 @pytest.fixture(scope="session")
 def default_task_path() -> Path:
-    from suturecli.resources import default_task_path
+    from suturecli.spec.resources import default_task_path
 
     return default_task_path()
 
@@ -35,6 +35,6 @@ def default_task_path() -> Path:
 @pytest.fixture(scope="session")
 def default_plan(default_task_path):
     from suturecli.planning.planner import plan_task
-    from suturecli.task import load_task
+    from suturecli.spec.task_file import load_task
 
     return plan_task(load_task(default_task_path))

@@ -7,7 +7,7 @@ from typing import Any
 
 import yaml
 
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 
 def write_short_task(folder: Path, name: str = "short", sim: dict | None = None, duration_s: float = 2.0,

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from suturecli.kinematics import needle_tip_offset
+from suturecli.model.kinematics import needle_tip_offset
 from suturecli.planning.arc import arc_theta, jaw_frames, plan_arc
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)

@@ -13,11 +13,11 @@ from batch_tasks import small_task
 from typer.testing import CliRunner
 
 from suturecli.batch.collect import collect_items
+from suturecli.batch.folders import write_outcome
 from suturecli.batch.jobs import run_job
-from suturecli.batch.outputs import write_outcome
 from suturecli.cli import app
 from suturecli.errors import TaskError
-from suturecli.resources import robots_dir
+from suturecli.spec.resources import robots_dir
 
 BASE: dict[str, Any] = small_task()
 

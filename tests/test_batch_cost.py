@@ -11,12 +11,13 @@ import yaml
 from batch_tasks import small_task
 
 from suturecli.batch.cost import job_cost_s, longest_first, planned_duration_s, task_text_cost_s
+from suturecli.batch.engine import BatchOptions, run_batch
 from suturecli.batch.records import Entry, Job, Outcome, RobotFiles
-from suturecli.batch.run import BatchOptions, run_batch
 from suturecli.batch.runners import run_local, start_pool
 from suturecli.planning.planner import plan_task
-from suturecli.resources import bundled_tasks
-from suturecli.task import Task, load_task
+from suturecli.spec.resources import bundled_tasks
+from suturecli.spec.task import Task
+from suturecli.spec.task_file import load_task
 
 THREE = [{"entry": [0.744 + 0.006 * i, 0.009, 0.05], "exit": [0.744 + 0.006 * i, -0.009, 0.05]} for i in range(3)]
 ROBOT = RobotFiles("r.yaml", "", "r.urdf", "", "r.yaml")

@@ -16,10 +16,11 @@ from typer.testing import CliRunner
 
 from suturecli.batch.collect import variant_name
 from suturecli.batch.sweep import apply_values, expand_sweep, sweep_values
-from suturecli.batch.sweep_model import Sweep
 from suturecli.cli import app
 from suturecli.errors import TaskError
-from suturecli.task import Task, task_from_mapping
+from suturecli.spec.sweep_model import Sweep
+from suturecli.spec.task import Task
+from suturecli.spec.task_file import task_from_mapping
 
 BASE: dict[str, Any] = small_task(name="base")
 
@@ -141,7 +142,7 @@ def test_sweep_batch_gives_value_columns_error_rows_and_a_png(tmp_path: Path) ->
 
 def test_plant_mismatch_sweep_runs_under_sim(tmp_path: Path) -> None:
     """A plant mass sweep under `sim` changes the tracking errors; real-time factors stay out of summary.csv."""
-    pytest.importorskip("suturecli.commands.sim", reason="suture sim is not in this checkout")
+    pytest.importorskip("suturecli.workflows.sim_job", reason="suture sim is not in this checkout")
     data = {**BASE, "sim": {"rate_hz": 250, "settle_s": 0.1, "acceptance": {"tip_error_m": 1e-3, "rcm_error_m": 1e-3}},
             "sweep": {"parameters": {"plant_mass_scale": [1.0, 1.5]}}}
     (tmp_path / "p.yaml").write_text(yaml.safe_dump(data), encoding="utf-8")
@@ -163,7 +164,7 @@ def test_the_example_sweep_expands_to_its_grid():
     from pathlib import Path
 
     from suturecli.batch.sweep import sweep_values
-    from suturecli.task import load_task
+    from suturecli.spec.task_file import load_task
 
     path = Path(__file__).resolve().parents[1] / "examples" / "sweep-needle-tilt.yaml"
     sweep = load_task(path).task.sweep

@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 
 from suturecli.calibration import synthetic as syn
 from suturecli.cli import app
-from suturecli.resources import default_task_path, robots_dir
-from suturecli.robot import load_robot
+from suturecli.model.robot import load_robot
+from suturecli.spec.resources import default_task_path, robots_dir
 
 runner = CliRunner()
 TRUE_TIP = [0.0004, -0.0003, 0.0108]
@@ -22,7 +22,7 @@ TRUE_TIP = [0.0004, -0.0003, 0.0108]
 @pytest.fixture(scope="module")
 def trocar_csv(tmp_path_factory, robot):
     """12 noisy URDF poses with the shaft through syn.TROCAR_M, as a CSV file."""
-    from suturecli.kinematics import Kinematics
+    from suturecli.model.kinematics import Kinematics
 
     rng = np.random.default_rng(7)
     q = syn.trocar_joint_sets(Kinematics(robot), np.array(syn.TROCAR_M), syn.default_axis(), 12, 20.0, rng)
@@ -34,7 +34,7 @@ def trocar_csv(tmp_path_factory, robot):
 @pytest.fixture(scope="module")
 def pivot_csv(tmp_path_factory):
     """12 noisy pivot poses of a tool whose tip offset is TRUE_TIP, as a CSV file."""
-    from suturecli.kinematics import Kinematics
+    from suturecli.model.kinematics import Kinematics
 
     folder = tmp_path_factory.mktemp("pivot")
     kin = Kinematics(load_robot(str(syn.robot_with_tip_offset(folder, TRUE_TIP))))
@@ -90,7 +90,7 @@ def test_trocar_text_reports_constraint_figures(trocar_csv):
 
 def test_trocar_write_changes_only_the_trocar_line(trocar_csv, tmp_path):
     """--write TASK rewrites the trocar values and nothing else; the task still validates."""
-    from suturecli.task import load_task
+    from suturecli.spec.task_file import load_task
 
     task = tmp_path / "task.yaml"
     # the synthetic trocar lies 0.2 m from the default task's stitch: a body wide enough to hold both

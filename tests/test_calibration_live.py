@@ -15,10 +15,10 @@ from suturecli.calibration import synthetic as syn
 from suturecli.calibration.live import record_samples
 from suturecli.cli import app
 from suturecli.commands import calibrate as calibrate_cmd
-from suturecli.hardware.emulator import Emulator
-from suturecli.kinematics import Kinematics
-from suturecli.resources import robots_dir
-from suturecli.robot import load_robot
+from suturecli.emulator.server import Emulator
+from suturecli.model.kinematics import Kinematics
+from suturecli.model.robot import load_robot
+from suturecli.spec.resources import robots_dir
 
 LOOPBACK = "127.0.0.1"
 runner = CliRunner()

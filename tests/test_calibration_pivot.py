@@ -12,8 +12,8 @@ from suturecli.calibration.frames import jaw_tip_placement, yaw_frames_from_join
 from suturecli.calibration.pivot import check_pivot_poses, fit_pivot, pivot_sanity
 from suturecli.calibration.procedures import calibrate_tip
 from suturecli.errors import TaskError
-from suturecli.kinematics import Kinematics
-from suturecli.robot import load_robot
+from suturecli.model.kinematics import Kinematics
+from suturecli.model.robot import load_robot
 
 TRUE_TIP = np.array([0.0004, -0.0003, 0.0108])  # differs from the URDF's nominal [0, 0, 0.0102]
 PIVOT = np.array(syn.PIVOT_M)

@@ -10,13 +10,7 @@ import pytest
 from suturecli.calibration import synthetic as syn
 from suturecli.calibration.frames import shaft_lines_from_joints
 from suturecli.calibration.procedures import calibrate_trocar
-from suturecli.calibration.trocar import (
-    MIN_SPREAD_DEG,
-    check_trocar_poses,
-    fit_trocar,
-    shaft_lines,
-    trocar_sanity,
-)
+from suturecli.calibration.trocar import MIN_SPREAD_DEG, check_trocar_poses, fit_trocar, shaft_lines, trocar_sanity
 from suturecli.errors import TaskError
 
 TROCAR = np.array(syn.TROCAR_M)

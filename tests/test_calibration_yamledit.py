@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from suturecli.calibration.yamledit import format_number, set_number_list, set_string, write_validated
 from suturecli.errors import TaskError
+from suturecli.files.yaml_edit import format_number, set_number_list, set_string, write_validated
 
 TASK = """# my task: comments stay
 name: demo   # inline

@@ -10,7 +10,7 @@ import yaml
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 runner = CliRunner()
 

@@ -11,12 +11,13 @@ from body_rule import assert_body_rule, check_task_motion
 
 from suturecli.batch.sweep import apply_values
 from suturecli.errors import InfeasibleError, TaskError
-from suturecli.kinematics import Kinematics, needle_points_in_jaw
+from suturecli.model.kinematics import Kinematics, needle_points_in_jaw
 from suturecli.planning.line import line_system, line_through, solve_on_line
 from suturecli.planning.planner import plan_task
 from suturecli.planning.segment import DOCK, INSERT, RETRACT, SUTURE, TRANSFER
-from suturecli.resources import tasks_dir
-from suturecli.task import Task, task_from_mapping
+from suturecli.spec.resources import tasks_dir
+from suturecli.spec.task import Task
+from suturecli.spec.task_file import task_from_mapping
 
 VARIANTS = {
     "shifted": ("single-stitch", {"stitch_dx_m": -0.02, "stitch_dy_m": 0.025}),
@@ -164,7 +165,7 @@ def test_body_and_docking_sections_are_validated(change, named):
 def test_the_simulated_sequence_keeps_the_body_rule(name, tmp_path):
     """sim.csv, dock to dock under dynamics: outside at both ends, the shaft through the trocar in the body, wrist
     straight in the cannula, checked from its joints by the independent checker; the sim's floors hold."""
-    from suturecli.commands.sim import execute_sim
+    from suturecli.workflows.sim_job import execute_sim
 
     path = tasks_dir() / f"{name}.yaml"
     summary = execute_sim(path, tmp_path, figures=False)

@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from suturecli.errors import TaskError
-from suturecli.kinematics import needle_points_in_jaw
+from suturecli.model.kinematics import needle_points_in_jaw
 from suturecli.sim.computed_torque import check_gains, computed_torque, error_matrix, spectral_radius
 from suturecli.sim.plant import import_pybullet, quiet_stdout
 from suturecli.sim.scene import plant_urdf

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from suturecli.figure_kit import draw_joints, envelope, error_panel, new_figure
+from suturecli.figures.kit import draw_joints, envelope, error_panel, new_figure
 
 
 def test_envelope_keeps_the_extremes_of_every_bucket_in_time_order():

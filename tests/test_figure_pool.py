@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from suturecli.figure_pool import FigureDrawing, start_figures
+from suturecli.figures.pool import FigureDrawing, start_figures
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="the child is forked on Linux only")
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from suturecli.cli import app
 from suturecli.errors import INFEASIBLE_CATEGORIES, InfeasibleError, Where
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 FIRST = Path(__file__).parent / "first_tasks"
 runner = CliRunner()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from suturecli.kinematics import ARM_DOF, needle_points_in_jaw, needle_tip_offset, rcm_distance
+from suturecli.model.kinematics import ARM_DOF, needle_points_in_jaw, needle_tip_offset, rcm_distance
 from suturecli.planning.rcm import rcm_state
 
 H = 1e-6

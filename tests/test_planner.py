@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import yaml
 
+from suturecli.analysis.evaluation import evaluate_motion
 from suturecli.errors import InfeasibleError
-from suturecli.evaluate import evaluate_motion
-from suturecli.kinematics import Kinematics
+from suturecli.model.kinematics import Kinematics
 from suturecli.planning.planner import plan_task
-from suturecli.resources import bundled_tasks, default_task_path
-from suturecli.task import load_task, task_from_mapping
+from suturecli.spec.resources import bundled_tasks, default_task_path
+from suturecli.spec.task_file import load_task, task_from_mapping
 
 SHIPPED = bundled_tasks()
 
@@ -60,7 +60,7 @@ def test_trajectory_is_smooth_and_within_limits(shipped):
 
 def test_transfers_keep_the_needle_out_of_the_tissue(shipped):
     """Between throws the needle tip stays above the tissue surface."""
-    from suturecli.evaluate import segment_at
+    from suturecli.analysis.evaluation import segment_at
     from suturecli.planning.planner import surface_height
 
     plan, _, trace, _ = shipped

@@ -13,12 +13,12 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from suturecli.calibration.yamledit import set_number_list
 from suturecli.cli import app
+from suturecli.files.yaml_edit import set_number_list
 from suturecli.ports.grid import MAX_CANDIDATES, candidate_grid, check_grid, wall_basis
-from suturecli.ports.outputs import CSV_COLUMNS
-from suturecli.resources import default_task_path, robots_dir
-from suturecli.task import load_task
+from suturecli.ports.port_files import CSV_COLUMNS
+from suturecli.spec.resources import default_task_path, robots_dir
+from suturecli.spec.task_file import load_task
 
 STEP = "0.04"  # a coarse grid (13 candidates within 0.08 m) keeps this file quick
 FIXED_COLUMNS = ["x_m", "y_m", "z_m", "feasible", "reason", "joint_limit_margin_min_rad", "manipulability_min",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from suturecli.kinematics import Kinematics
+from suturecli.model.kinematics import Kinematics
 from suturecli.planning.reach import SHOULDER_JOINT, robot_reach
 
 

@@ -143,9 +143,9 @@ def test_pinocchio_and_pybullet_agree_on_jacobians(kin, bullet):
 
 def test_robot_yaml_calibration_overrides_the_urdf(tmp_path, robot):
     """tool.adapter_length_m and tool.jaw_tip_offset_m in the robot YAML move the frames they name."""
-    from suturecli.kinematics import Kinematics
-    from suturecli.resources import robots_dir
-    from suturecli.robot import load_robot
+    from suturecli.model.kinematics import Kinematics
+    from suturecli.model.robot import load_robot
+    from suturecli.spec.resources import robots_dir
 
     text = (robots_dir() / "tm5-700-lnd.yaml").read_text()
     text = text.replace("adapter_length_m: null", "adapter_length_m: 0.15").replace(

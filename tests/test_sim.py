@@ -11,9 +11,9 @@ from sim_tasks import write_short_task
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.commands.sim import execute_sim
 from suturecli.errors import DivergenceError
 from suturecli.sim.computed_torque import error_matrix
+from suturecli.workflows.sim_job import execute_sim
 
 runner = CliRunner()
 DT = 1e-3

@@ -14,7 +14,6 @@ from typer.testing import CliRunner
 
 import suturecli.sim.config as sim_config
 from suturecli.cli import app
-from suturecli.commands.sim import execute_sim
 from suturecli.errors import DivergenceError, TaskError
 from suturecli.sim.computed_torque import error_matrix, spectral_radius
 from suturecli.sim.observer import (
@@ -25,6 +24,7 @@ from suturecli.sim.observer import (
     observer_matrix,
     observer_radius,
 )
+from suturecli.workflows.sim_job import execute_sim
 
 DT = 1e-3
 KP, KD = np.array([2.25e4] * 5 + [4e4] * 3), np.array([300.0] * 5 + [400.0] * 3)

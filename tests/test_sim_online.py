@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from suturecli.kinematics import Kinematics
+from suturecli.model.kinematics import Kinematics
 from suturecli.planning.line import line_rates
 from suturecli.planning.rcm import rcm_step
 from suturecli.planning.segment import INSERT, SUTURE

@@ -10,17 +10,17 @@ import pinocchio as pin
 import pytest
 from sim_tasks import write_short_task
 
-from suturecli.commands.sim import execute_sim
 from suturecli.errors import TaskError
 from suturecli.planning.segment import PHASES, SUTURE
-from suturecli.resources import default_task_path
 from suturecli.sim.config import resolve_settings
 from suturecli.sim.contact import jaw_load, release_steps
 from suturecli.sim.references import build_timeline
 from suturecli.sim.results import NEEDLE_COLUMNS
 from suturecli.sim.runner import build_plant
 from suturecli.sim.tissue import needle_tissue_for_task
-from suturecli.task import load_task
+from suturecli.spec.resources import default_task_path
+from suturecli.spec.task_file import load_task
+from suturecli.workflows.sim_job import execute_sim
 
 MISMATCH = {"mass_scale": 1.2, "joint_damping": [0.5] * 6 + [0.005] * 2, "sensor_noise": 1e-5}
 ZERO_FORCES = {"friction_n_per_m": 0.0, "compression_n_per_m2": 0.0, "cutting_force_n": 0.0}

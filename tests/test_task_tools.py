@@ -12,7 +12,7 @@ import yaml
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.resources import bundled_tasks
+from suturecli.spec.resources import bundled_tasks
 
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
@@ -86,7 +86,7 @@ def test_bundled_names_resolve_in_an_installed_package(tmp_path):
     work = tmp_path / "work"
     work.mkdir()
     env = {**os.environ, "PYTHONPATH": str(site)}
-    where = subprocess.run([sys.executable, "-c", "import suturecli.resources as r; print(r.tasks_dir())"],
+    where = subprocess.run([sys.executable, "-c", "import suturecli.spec.resources as r; print(r.tasks_dir())"],
                            cwd=work, env=env, capture_output=True, text=True, check=True)
     assert Path(where.stdout.strip()) == site / "suturecli" / "tasks"
     listed = subprocess.run([sys.executable, "-m", "suturecli", "tasks"], cwd=work, env=env, capture_output=True,

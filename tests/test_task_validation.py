@@ -10,7 +10,7 @@ import yaml
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 runner = CliRunner()
 
@@ -150,7 +150,7 @@ def test_infeasible_task_exits_1_in_one_line_with_its_outputs(tmp_path):
 
 def test_check_accepts_every_shipped_task():
     """`suture check` passes each bundled task."""
-    from suturecli.resources import bundled_tasks
+    from suturecli.spec.resources import bundled_tasks
 
     for path in bundled_tasks():
         result = runner.invoke(app, ["check", str(path)])
@@ -176,7 +176,7 @@ def test_schema_is_json_with_the_fixed_keys():
 
 def test_exponent_numbers_without_a_sign_are_numbers(tmp_path):
     """`kp: 1e4` and `4.0e4` read as numbers (YAML 1.2), not as strings that fail validation."""
-    from suturecli.task import load_task
+    from suturecli.spec.task_file import load_task
 
     text = default_task_path().read_text() + "sim:\n  kp: [9e2, 9e2, 9e2, 9e2, 9e2, 4.0e4, 4e4, 4e4]\n  kd: 6e1\n"
     path = tmp_path / "t.yaml"

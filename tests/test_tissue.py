@@ -9,11 +9,11 @@ import pytest
 from pydantic import ValidationError
 
 from suturecli.errors import TaskError
-from suturecli.kinematics import needle_points_in_jaw, needle_tip_offset
+from suturecli.model.kinematics import needle_points_in_jaw, needle_tip_offset
 from suturecli.planning.arc import jaw_frames, plan_arc
 from suturecli.sim.tissue import NeedleTissue
-from suturecli.sim.tissue_params import TissueModel
-from suturecli.validation import format_validation_error
+from suturecli.spec.tissue_params import TissueModel
+from suturecli.spec.validation import format_validation_error
 
 R_M = 0.0127
 GRASP = math.radians(140.0)

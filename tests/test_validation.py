@@ -8,9 +8,9 @@ from pydantic import ValidationError
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.resources import default_task_path
-from suturecli.task import Task
-from suturecli.validation import validation_problems
+from suturecli.spec.resources import default_task_path
+from suturecli.spec.task import Task
+from suturecli.spec.validation import validation_problems
 
 runner = CliRunner()
 

@@ -16,8 +16,8 @@ import yaml
 from pydantic import ValidationError
 
 from ..errors import TaskError
-from ..validation import format_validation_error
-from ..yamlio import parse_mapping, read_text
+from ..files.yaml_reader import parse_mapping, read_text
+from ..spec.validation import format_validation_error
 from .records import INVALID, ROBOT_DIR, Entry, Job, Outcome, RobotFiles, error_outcome
 
 NAME_MAX = 64  # the task schema's name pattern allows 64 characters
@@ -48,7 +48,7 @@ def resolve_task_files(patterns: list[str]) -> list[Path]:
             if not matches:
                 raise TaskError(f"{pattern}: no task file matches this pattern")
         else:
-            from ..resources import find_bundled_task
+            from ..spec.resources import find_bundled_task
 
             path = Path(pattern)
             if not path.exists():  # a bundled task by name, or a missing file (an error row of its own)
@@ -66,8 +66,8 @@ def resolve_task_files(patterns: list[str]) -> list[Path]:
 
 def robot_files(ref: str, relative_to: Path) -> RobotFiles:
     """The robot YAML and URDF a task names, as text to ship with its job."""
-    from ..resources import resolve_robot_file
-    from ..robot import load_robot_config
+    from ..model.robot import load_robot_config
+    from ..spec.resources import resolve_robot_file
 
     path = resolve_robot_file(ref, relative_to).resolve()
     text = read_text(path, "robot")
@@ -106,9 +106,10 @@ def _impossible(entry: Entry, message: str) -> Item:
 
 
 def _file_items(path: Path, command: str, figures: bool) -> list[Item]:
-    from ..task import Task, task_from_mapping
+    from ..spec.sweep_model import Sweep
+    from ..spec.task import Task
+    from ..spec.task_file import task_from_mapping
     from .sweep import expand_sweep
-    from .sweep_model import Sweep
 
     entry = Entry(run=path.stem, task=path.stem, file=str(path))
     try:

@@ -23,7 +23,7 @@ import math
 import yaml
 from pydantic import ValidationError
 
-from ..task import Task
+from ..spec.task import Task
 from .records import Job
 
 RAMP_S = 1.0  # speed ramp at each end of a move along the line (planning.docking.RAMP_S) [s]

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import EXIT_LIMITS, DivergenceError, InfeasibleError, SutureError
-from .outputs import prepare_run_folder, write_outcome
+from .folders import prepare_run_folder, write_outcome
 from .records import ACCEPTANCE, DIVERGED, INTERNAL, INVALID, OUT_DIR, ROBOT_DIR, TASK_FILE, Job, Outcome
 
 # Pinocchio, PyBullet and matplotlib state is per process; a Dask worker with several threads must still
@@ -39,14 +39,14 @@ def _materialise(job: Job, root: Path) -> Path:
 
 def _execute(command: str, task_path: Path, out: Path, figures: bool) -> dict[str, Any]:
     if command == "ports":  # one candidate of `suture ports`: the plan's summary and margins, no files
-        from ..ports.evaluate import execute_port
+        from ..workflows.port_job import execute_port
 
         return execute_port(task_path)
     if command == "plan":
-        from ..commands.plan import execute_plan
+        from ..workflows.plan_job import execute_plan
 
         return execute_plan(task_path, out, figures=figures)
-    from ..commands.sim import execute_sim
+    from ..workflows.sim_job import execute_sim
 
     return execute_sim(task_path, out, figures=figures)
 

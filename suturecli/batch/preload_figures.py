@@ -13,8 +13,8 @@ from . import preload_pipeline  # noqa: F401  first: headless, single-threaded
 # isort: split
 import matplotlib.pyplot  # noqa: F401  (after the pipeline's environment settings)
 
-from ..figure_pool import start_figures  # noqa: F401
-from ..plots import plan_figure_jobs  # noqa: F401
-from ..sim.figures import sim_figure_jobs  # noqa: F401
+from ..figures.plan_figures import plan_figure_jobs  # noqa: F401
+from ..figures.pool import start_figures  # noqa: F401
+from ..figures.sim_figures import sim_figure_jobs  # noqa: F401
 
 gc.freeze()  # as in preload_pipeline

@@ -21,13 +21,13 @@ os.environ["MPLBACKEND"] = "Agg"  # workers draw PNGs only; never look for a dis
 
 import numpy  # noqa: F401
 
-from ..commands import plan, sim  # noqa: F401  execute_plan, execute_sim
-from ..evaluate import check_acceptance  # noqa: F401
-from ..outputs import write_csv  # noqa: F401
+from ..analysis.evaluation import check_acceptance  # noqa: F401
+from ..files.writers import write_csv  # noqa: F401
 from ..planning.planner import plan_task  # noqa: F401
 from ..sim import config, results, runner  # noqa: F401
 from ..sim.plant import import_pybullet
-from ..task import load_task  # noqa: F401
+from ..spec.task_file import load_task  # noqa: F401
+from ..workflows import plan_job, sim_job  # noqa: F401  execute_plan, execute_sim
 
 import_pybullet()  # imported lazily by the plant; here without its banner on stdout
 

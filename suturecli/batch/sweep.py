@@ -8,8 +8,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..task import Task, surface_point, unit_normal
-from .sweep_model import Sweep, SweepRange
+from ..spec.sweep_model import Sweep, SweepRange
+from ..spec.task import Task, surface_point, unit_normal
 
 PLANT_KEYS = {
     "plant_mass_scale": "mass_scale",

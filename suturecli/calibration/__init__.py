@@ -5,6 +5,6 @@
 - `wrist`: disc servo zero counts from readings with the instrument straight (wrist.py, jog.py).
 
 Samples come from a CSV file (poses.py) or the live robot (sources.py, live.py); results go back into the
-user's YAML by surgical text edits (yamledit.py) through procedures.py. synthetic.py and study.py make
+user's YAML by surgical text edits (`suturecli.files.yaml_edit`) through procedures.py. synthetic.py and study.py make
 and measure synthetic data from the URDF.
 """

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinematics import Kinematics
+from ..model.kinematics import Kinematics
 from .trocar import ShaftLines, shaft_lines
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import HardwareError, TaskError
-from ..robot import Robot
+from ..model.robot import Robot
 from .live import record_samples
 from .sources import read_disc_state, servo_reader
 from .wrist import WRIST_DISCS

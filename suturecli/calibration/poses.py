@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import TaskError
-from ..yamlio import read_text
+from ..files.yaml_reader import read_text
 
 MAX_CSV_BYTES = 4 << 20
 JOINT_COLUMNS = ("q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8")

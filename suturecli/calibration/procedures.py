@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import LimitsExceeded, SutureError, TaskError
-from ..kinematics import Kinematics
-from ..robot import Robot
-from ..yamlio import read_text
+from ..files.yaml_edit import set_number_list, write_validated
+from ..files.yaml_reader import read_text
+from ..model.kinematics import Kinematics
+from ..model.robot import Robot
 from . import pivot, trocar, wrist
 from .frames import jaw_tip_placement, shaft_lines_from_joints, yaw_frames_from_joints
 from .summary import pivot_summary, trocar_summary, wrist_summary
-from .yamledit import set_number_list, write_validated
 
 # Sanity bounds (defaults of the CLI options). A shaft in a cannula wobbles by well under a millimetre;
 # the da Vinci's own localisation accuracy is about 1 mm RMS (REFERENCE.md section 5).
@@ -106,7 +106,7 @@ def _edit(path: Path, key_path: tuple[str, ...], values: list[float], validate: 
 
 def write_trocar(task_path: Path, trocar_m: list[float]) -> Any:
     """Set the task's `trocar`, keeping the rest of the file (the result must pass load_task); returns the old."""
-    from ..task import load_task
+    from ..spec.task_file import load_task
 
     def validate(tmp: Path) -> None:
         try:
@@ -120,7 +120,7 @@ def write_trocar(task_path: Path, trocar_m: list[float]) -> Any:
 
 
 def _validate_robot(key_path: tuple[str, ...], values: list[float]) -> Callable[[Path], None]:
-    from ..robot import load_robot, load_robot_config
+    from ..model.robot import load_robot, load_robot_config
 
     def validate(tmp: Path) -> None:
         data: Any = load_robot_config(tmp).model_dump()

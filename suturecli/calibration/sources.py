@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import HardwareError, TaskError
-from ..robot import Robot
+from ..model.robot import Robot
 from .poses import check_joint_limits, read_pose_csv
 from .wrist import DISC_COLUMNS, WRIST_DISCS
 

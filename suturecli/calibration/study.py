@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..kinematics import Kinematics
-from ..resources import DEFAULT_ROBOT
-from ..robot import load_robot
+from ..model.kinematics import Kinematics
+from ..model.robot import load_robot
+from ..spec.resources import DEFAULT_ROBOT
 from . import synthetic as syn
 from .procedures import calibrate_tip, calibrate_trocar
 

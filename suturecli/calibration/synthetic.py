@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InfeasibleError
-from ..kinematics import ARM_DOF, Kinematics
+from ..model.kinematics import ARM_DOF, Kinematics
+from ..model.robot import load_robot_config
 from ..planning.start import flange_ik, start_candidates
-from ..resources import DEFAULT_ROBOT
-from ..robot import load_robot_config
+from ..spec.resources import DEFAULT_ROBOT
 
 IK_ITERS = 100
 
@@ -197,8 +197,8 @@ def default_axis() -> np.ndarray:
 
 def robot_with_tip_offset(folder: Path, offset_m: Sequence[float]) -> Path:
     """A copy of the bundled robot in `folder` whose tool.jaw_tip_offset_m is offset_m (the 'true' tool)."""
-    from ..resources import robots_dir
-    from .yamledit import set_number_list
+    from ..files.yaml_edit import set_number_list
+    from ..spec.resources import robots_dir
 
     src = robots_dir() / f"{DEFAULT_ROBOT}.yaml"
     text = src.read_text(encoding="utf-8")
@@ -214,7 +214,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     import argparse
     import tempfile
 
-    from ..robot import load_robot
+    from ..model.robot import load_robot
 
     ap = argparse.ArgumentParser(prog="python -m suturecli.calibration.synthetic", description=main.__doc__)
     ap.add_argument("kind", choices=("trocar", "pivot"))

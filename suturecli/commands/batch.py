@@ -91,8 +91,8 @@ def batch(
 
         # The workers' ~1 s preload then overlaps the imports and task checks below.
         start_worker_server(figures=not no_figures)
+    from ..batch.engine import BatchOptions, run_batch
     from ..batch.reports import counts
-    from ..batch.run import BatchOptions, run_batch
 
     options = BatchOptions(
         command=command.value, workers=workers, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout,

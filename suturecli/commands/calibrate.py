@@ -59,8 +59,8 @@ def _one_source(file_opt: str, file: Path | None, live_opt: str, live: str | Non
 
 
 def _robot(model: str | None, fallback: Path | None = None) -> Any:
-    from ..resources import DEFAULT_ROBOT
-    from ..robot import load_robot
+    from ..model.robot import load_robot
+    from ..spec.resources import DEFAULT_ROBOT
 
     if model is not None:
         return load_robot(model, Path.cwd())
@@ -154,7 +154,7 @@ def trocar(
     """
     from ..calibration.procedures import calibrate_trocar, write_trocar
     from ..calibration.summary import trocar_lines
-    from ..kinematics import Kinematics
+    from ..model.kinematics import Kinematics
 
     _one_source("--poses", poses, "--robot", robot)
     rob = _robot(model, _task_robot(write))
@@ -189,8 +189,8 @@ def _task_robot(task: Path | None) -> Path | None:
     """The robot YAML a task file names (so the trocar is in that robot's base frame)."""
     if task is None:
         return None
-    from ..resources import resolve_robot_file
-    from ..task import load_task
+    from ..spec.resources import resolve_robot_file
+    from ..spec.task_file import load_task
 
     loaded = load_task(task)
     return resolve_robot_file(loaded.task.robot, task.parent)
@@ -223,7 +223,7 @@ def tip(
     from ..calibration.procedures import calibrate_tip, write_robot_values
     from ..calibration.summary import pivot_lines
     from ..errors import TaskError
-    from ..kinematics import Kinematics
+    from ..model.kinematics import Kinematics
 
     _one_source("--poses", poses, "--robot", robot)
     rob = _robot(model, write_robot)

@@ -15,10 +15,8 @@ from ..errors import SutureError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-OUT_ROOT = Path("suture-out")
 TASK_HELP = "Task YAML file, or the name of a bundled task (see `suture tasks`)."
 OUT_HELP = "Output folder, exactly this one (default: ./suture-out/TASK-NAME/{command}/)."
-COMMAND_FOLDERS = ("plan", "sim", "run", "ports")
 
 
 def _no_flag_placeholders(params: list[Any]) -> list[Any]:
@@ -69,7 +67,7 @@ def handle_errors(func: F) -> F:
 def resolve_task_path(task: Path | str | None) -> Path:
     """The task argument as a file: a path, or the name of a bundled task (`three-throw`); None is the
     bundled default task. A file of that name in the current folder wins over a bundled task."""
-    from ..resources import default_task_path, find_bundled_task
+    from ..spec.resources import default_task_path, find_bundled_task
 
     if task is None:
         return default_task_path()
@@ -80,24 +78,10 @@ def resolve_task_path(task: Path | str | None) -> Path:
     if bundled is not None:
         return bundled
     from ..errors import TaskError
-    from ..resources import bundled_tasks
+    from ..spec.resources import bundled_tasks
 
     names = ", ".join(p.stem for p in bundled_tasks())
     raise TaskError(f"{task}: task file not found (nor a bundled task: {names}; `suture tasks` lists them)")
-
-
-def output_dir(out: Path | None, task_name: str, command: str) -> Path:
-    """DIR, default ./suture-out/<task name>/<command>/ (created); `--out` is exactly that folder."""
-    if command not in COMMAND_FOLDERS:
-        raise ValueError(f"no output folder for command {command!r}")
-    path = out if out is not None else OUT_ROOT / task_name / command
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        from ..errors import TaskError
-
-        raise TaskError(f"--out: cannot create output folder {path} ({exc.strerror})") from None
-    return path
 
 
 def stderr_is_tty() -> bool:

@@ -38,8 +38,8 @@ def emulate(
     """
     import math
 
+    from ..emulator.server import Emulator, parse_fault
     from ..errors import TaskError
-    from ..hardware.emulator import Emulator, parse_fault
 
     for option, port in (("--tm-port", tm_port), ("--modbus-port", modbus_port), ("--servo-port", servo_port)):
         if not 0 <= port <= 65535:

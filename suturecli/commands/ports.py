@@ -7,7 +7,8 @@ from typing import Annotated, Any
 
 import typer
 
-from .common import OUT_HELP, TASK_HELP, handle_errors, output_dir, resolve_task_path
+from ..workflows.output_folder import output_dir
+from .common import OUT_HELP, TASK_HELP, handle_errors, resolve_task_path
 
 
 class _Progress:
@@ -44,11 +45,11 @@ class _Progress:
 def write_best(task_path: Path, folder: Path, trocar_m: list[float]) -> Path:
     """A copy of the task file in folder with `trocar` set to trocar_m (to 0.1 um), every other byte (comments)
     kept; a robot named by a relative path is pointed at the same file by its absolute path."""
-    from ..calibration.yamledit import set_number_list, set_string, write_validated
-    from ..resources import bundled_robots, resolve_robot_file
-    from ..robot import load_robot
-    from ..task import load_task
-    from ..yamlio import read_text
+    from ..files.yaml_edit import set_number_list, set_string, write_validated
+    from ..files.yaml_reader import read_text
+    from ..model.robot import load_robot
+    from ..spec.resources import bundled_robots, resolve_robot_file
+    from ..spec.task_file import load_task
 
     text = read_text(task_path, "task")
     new = set_number_list(text, str(task_path), ("trocar",), trocar_m)
@@ -104,9 +105,8 @@ def ports(
     path = resolve_task_path(task)
     if scheduler is None:
         start_worker_server(figures=False)  # the workers' preload overlaps the checks below
-    from ..ports.figure import ports_figure
-    from ..ports.outputs import write_ports
-    from ..ports.run import PortsOptions, run_ports
+    from ..ports.mapping import PortsOptions, run_ports
+    from ..ports.port_files import write_port_map
 
     options = PortsOptions(radius_m=radius_m, step_m=step_m, workers=workers, scheduler=scheduler)
     display = _Progress()
@@ -115,8 +115,7 @@ def ports(
     finally:
         display.stop()
     folder = output_dir(out, result.loaded.name, "ports")
-    summary = write_ports(result, folder)
-    ports_figure(result, folder / "ports.png")
+    summary = write_port_map(result, folder)
     reasons = ", ".join(f"{n} {r}" for r, n in summary["reasons"].items()) or "none"
     own = "feasible" if summary["task_trocar_feasible"] else f"infeasible ({summary['task_trocar_reason']})"
     typer.echo(f"{summary['candidates']} candidate trocars: {summary['feasible']} feasible; infeasible: {reasons}; "

@@ -34,9 +34,9 @@ def check(
 
     Example: suture check my-task.yaml
     """
+    from ..model.robot import load_robot
     from ..planning.planner import plan_task
-    from ..robot import load_robot
-    from ..task import load_task
+    from ..spec.task_file import load_task
 
     path = resolve_task_path(task)
     loaded = load_task(path)
@@ -55,8 +55,8 @@ def tasks() -> None:
 
     Example: suture tasks, then suture plan three-throw
     """
-    from ..resources import bundled_tasks, tasks_dir
-    from ..yamlio import load_mapping
+    from ..files.yaml_reader import load_mapping
+    from ..spec.resources import bundled_tasks, tasks_dir
 
     rows = []
     for path in bundled_tasks():
@@ -95,8 +95,8 @@ def init(
     Example: suture init my-task --from three-throw
     """
     from ..errors import TaskError
-    from ..resources import bundled_tasks, find_bundled_task
-    from ..task import load_task
+    from ..spec.resources import bundled_tasks, find_bundled_task
+    from ..spec.task_file import load_task
 
     template = find_bundled_task(source)
     if template is None:
@@ -125,6 +125,6 @@ def schema() -> None:
 
     Example: suture schema > task.schema.json
     """
-    from ..task import task_schema
+    from ..spec.task import task_schema
 
     typer.echo(json.dumps(task_schema(), indent=2))

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import HardwareError, InfeasibleError, TaskError, Where
-from ..robot import CouplingSection, ServoSection
+from ..model.robot import CouplingSection, ServoSection
 from .modbus_link import ModbusLink
 from .registers import int32_to_registers, registers_to_int32
 

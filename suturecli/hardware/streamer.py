@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .stream import RunProgram
+from .program import RunProgram
 from .tm_script import PVT_ENTER, PVT_EXIT, pvt_point_lines, queue_tag_line
 
 DRY_MARGIN_SEGMENTS = 3  # stop when fewer segments than this are queued ahead of the arm

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from ..task import RunLimits
+from ..spec.task import RunLimits
 from .tm_state import TmStatus
 
 

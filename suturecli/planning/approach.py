@@ -17,8 +17,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import ARM_DOF, Kinematics, needle_points_in_jaw, pose_rcm_error
-from ..task import LoadedTask
+from ..model.kinematics import ARM_DOF, Kinematics, needle_points_in_jaw, pose_rcm_error
+from ..spec.task import LoadedTask
 from .body import NEEDLE_SAMPLES, Body, BodyMonitor, body_of, instrument_in_body, lowest_wall_height
 from .line import line_through, solve_on_line
 from .start import flange_ik

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..task import Task, body_normal
+from ..spec.task import Task, body_normal
 
 SHAFT_SAMPLES = 16  # points along [P, P_tool] tested against the body
 NEEDLE_SAMPLES = 24  # points along the needle (spacing ~2 mm on a 1 inch needle)
@@ -117,7 +117,7 @@ class BodyMonitor:
     """Per-pose body checks for live feedback (`suture run`): one task's body and needle."""
 
     def __init__(self, task: Task) -> None:
-        from ..kinematics import needle_points_in_jaw
+        from ..model.kinematics import needle_points_in_jaw
 
         self.body = body_of(task)
         n = task.needle

@@ -21,9 +21,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import Kinematics, needle_points_in_jaw
-from ..robot import JOINT_NAMES
-from ..task import LoadedTask, surface_point, unit_normal
+from ..model.kinematics import Kinematics, needle_points_in_jaw
+from ..model.robot import JOINT_NAMES
+from ..spec.task import LoadedTask, surface_point, unit_normal
 from .body import NEEDLE_SAMPLES, body_of
 from .line import Line, line_through, solve_on_line
 from .segment import JawPath, Segment

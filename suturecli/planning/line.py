@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import ARM_DOF, LWA, Kinematics
+from ..model.kinematics import ARM_DOF, LWA, Kinematics
 
 MAX_JOINT_STEP_RAD = 0.2
 

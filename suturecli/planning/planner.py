@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import Kinematics, needle_tip_offset
-from ..robot import JOINT_NAMES, Robot, load_robot
-from ..task import LoadedTask, surface_point, unit_normal
+from ..model.kinematics import Kinematics, needle_tip_offset
+from ..model.robot import JOINT_NAMES, Robot, load_robot
+from ..spec.task import LoadedTask, surface_point, unit_normal
 from .arc import Arc, arc_theta, jaw_frames, plan_arc
 from .docking import insertion, retraction
 from .reach import check_reach, start_shortfall

@@ -15,7 +15,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import ARM_DOF, LWA, Kinematics
+from ..model.kinematics import ARM_DOF, LWA, Kinematics
 
 MAX_STEP_M = 0.004  # largest tool move per iteration of solve_rcm_position
 MAX_JOINT_STEP_RAD = 0.2  # largest joint move per iteration

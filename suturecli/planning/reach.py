@@ -20,8 +20,8 @@ import pinocchio as pin
 from scipy.optimize import minimize
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import Kinematics
-from ..task import LoadedTask
+from ..model.kinematics import Kinematics
+from ..spec.task import LoadedTask
 
 SHOULDER_JOINT = 2  # Pinocchio joint index of joint_2
 _STARTS = 12

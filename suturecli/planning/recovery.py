@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..kinematics import Kinematics, pose_rcm_error
+from ..model.kinematics import Kinematics, pose_rcm_error
 from .docking import retraction
 from .planner import Plan, sample_segments
 from .segment import RECOVER, JawPath, Segment

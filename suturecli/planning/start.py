@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..kinematics import ARM_DOF, Kinematics
+from ..model.kinematics import ARM_DOF, Kinematics
 
 SEED = 20240611
 N_SEEDS = 96

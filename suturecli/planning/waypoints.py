@@ -18,9 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
-from ..kinematics import ARM_DOF, LWA, Kinematics
-from ..robot import JOINT_NAMES
-from ..task import LoadedTask
+from ..model.kinematics import ARM_DOF, LWA, Kinematics
+from ..model.robot import JOINT_NAMES
+from ..spec.task import LoadedTask
 from .compensation import not_converged
 from .rcm import MAX_JOINT_STEP_RAD, MAX_STEP_M, solve_rcm_position
 from .wrist import solve_wrist, solve_wrist_many

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import TaskError
-from ..robot import JOINT_NAMES
+from ..model.robot import JOINT_NAMES
 
 
 def gain_vector(value: float | list[float], name: str) -> np.ndarray:

@@ -11,8 +11,8 @@ from pydantic import ValidationError
 
 from ..errors import TaskError
 from ..planning.planner import Plan
-from ..task import LoadedTask, Sim
-from ..validation import location, validation_entries
+from ..spec.task import LoadedTask, Sim
+from ..spec.validation import location, validation_entries
 from .computed_torque import check_gains, check_outer_gains, gain_vector
 from .observer import check_observer
 from .plant import PlantSpec

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import TaskError
-from ..robot import JOINT_NAMES
+from ..model.robot import JOINT_NAMES
 
 ObservedTorque = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 TorqueLaw = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (x_d, x, qdd_d) -> tau

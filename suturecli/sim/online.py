@@ -23,7 +23,7 @@ import eigenpy
 import numpy as np
 import pinocchio as pin
 
-from ..kinematics import ARM_DOF, Kinematics
+from ..model.kinematics import ARM_DOF, Kinematics
 from ..planning.rcm import rcm_step
 from .observer import make_torque_law
 from .references import JointReference, ToolReference

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import JOINT_NAMES, Robot
+from ..model.robot import JOINT_NAMES, Robot
 from .scene import plant_urdf
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..kinematics import ARM_DOF, LWA, Kinematics
+from ..model.kinematics import ARM_DOF, LWA, Kinematics
 from ..planning.planner import Plan
 
 

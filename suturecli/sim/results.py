@@ -7,12 +7,12 @@ from typing import Any
 
 import numpy as np
 
-from ..evaluate import body_wall, check_acceptance, evaluate_motion, planned_tip_at
-from ..kinematics import Kinematics, needle_tip_offset
-from ..metrics import ToolTrace, trace_tool
+from ..analysis.evaluation import body_wall, check_acceptance, evaluate_motion, planned_tip_at
+from ..analysis.metrics import ToolTrace, trace_tool
+from ..model.kinematics import Kinematics, needle_tip_offset
+from ..model.robot import JOINT_NAMES
 from ..planning.planner import Plan, surface_height
 from ..planning.segment import SUTURE, phase_names
-from ..robot import JOINT_NAMES
 from .computed_torque import torque_demand
 from .runner import SimLog, SimResult, SimSettings
 

@@ -20,17 +20,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics import Kinematics
+from ..model.kinematics import Kinematics
+from ..model.robot import JOINT_NAMES
 from ..planning.planner import Plan
-from ..robot import JOINT_NAMES
-from ..task import surface_point, unit_normal
+from ..spec.task import surface_point, unit_normal
+from ..spec.tissue_params import TissueModel
 from .contact import LoadStep, jaw_load, release_steps
 from .observer import observer_gain
 from .online import JointController, TaskController
 from .plant import PlantSpec, PybulletPlant, SceneMarkers
 from .references import Timeline, build_timeline, joint_reference, tool_reference
 from .tissue import needle_tissue_for_task
-from .tissue_params import TissueModel
 
 CHECK_EVERY = 20  # steps between divergence checks (20 ms at 1 kHz)
 OVERSPEED = 2.0  # a joint faster than this times its URDF velocity limit has run away
@@ -94,7 +94,7 @@ def scene_markers(plan: Plan) -> SceneMarkers:
 
 def needle_drawing(plan: Plan, radius_scale: float = 1.0) -> np.ndarray:
     """Points along the real needle (the task's, radius x radius_scale) in the jaw frame (tip first)."""
-    from ..kinematics import needle_points_in_jaw
+    from ..model.kinematics import needle_points_in_jaw
 
     needle = plan.loaded.task.needle
     return needle_points_in_jaw(needle.radius * radius_scale, math.radians(needle.arc_deg),

@@ -49,8 +49,8 @@ from math import cos, exp, hypot, sin
 import numpy as np
 
 from ..errors import TaskError
-from ..task import Task, surface_point, unit_normal
-from .tissue_params import TissueModel
+from ..spec.task import Task, surface_point, unit_normal
+from ..spec.tissue_params import TissueModel
 from .tissue_track import INF, TINY_M, Track, Vec3
 
 TRACK_SPACING_M = 5.0e-5  # track samples along the tip path; chord sag h^2/(8r) < 0.03 um for r >= 8 mm

@@ -9,7 +9,7 @@ import pytest
 
 def _serve(robot, **kw):
     """A running Emulator on 127.0.0.1 with free ports and the data timeout off, stopped after the test."""
-    from suturecli.hardware.emulator import Emulator
+    from suturecli.emulator.server import Emulator
 
     emu = Emulator(robot, speed=1.0, listen_data_timeout_s=0.0, **kw)
     emu.start()
@@ -49,7 +49,7 @@ def fast_task_path(tmp_path_factory, default_task_path):
     import yaml
     from emulator_helpers import FAST
 
-    from suturecli.resources import resolve_robot_file
+    from suturecli.spec.resources import resolve_robot_file
 
     folder = tmp_path_factory.mktemp("fast")
     # the drives' watchdog, written by `suture run` from the robot file, also counts emulator time
@@ -70,6 +70,6 @@ def fast_task_path(tmp_path_factory, default_task_path):
 def fast_plan(fast_task_path):
     """The plan of fast_task_path (the default task's plan, with the scaled look-ahead)."""
     from suturecli.planning.planner import plan_task
-    from suturecli.task import load_task
+    from suturecli.spec.task_file import load_task
 
     return plan_task(load_task(fast_task_path))

@@ -43,6 +43,6 @@ FAST = 2.0
 
 def fast_emulator(robot, **kw):
     """An Emulator at FAST x with the robot file's data timeout in wall time (not started)."""
-    from suturecli.hardware.emulator import Emulator
+    from suturecli.emulator.server import Emulator
 
     return Emulator(robot, speed=FAST, listen_data_timeout_s=robot.config.tm.listen_data_timeout_s * FAST, **kw)

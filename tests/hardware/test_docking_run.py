@@ -18,9 +18,9 @@ from emulator_helpers import fast_emulator
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.hardware.emulator import Emulator
+from suturecli.emulator.server import Emulator
 from suturecli.planning.segment import SUTURE
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 runner = CliRunner()
 # Found by sampling arm poses: the instrument is below the wall level beside the body (outside it), and every

@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from suturecli.cli import app
-from suturecli.robot import load_robot
+from suturecli.model.robot import load_robot
 
 runner = CliRunner()
 

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from emulator_helpers import wait_until
 
+from suturecli.emulator.motion_queue import ERR_JOINT_LIMIT, ERR_SPEED_LIMIT
+from suturecli.emulator.server import Emulator, Fault, parse_fault
 from suturecli.errors import HardwareError, TaskError
-from suturecli.hardware.emulator import Emulator, Fault, parse_fault
 from suturecli.hardware.framing import Packet, PacketParser, encode_packet
 from suturecli.hardware.tm_listen import TmListenClient
-from suturecli.hardware.tm_motion import ERR_JOINT_LIMIT, ERR_SPEED_LIMIT
 from suturecli.hardware.tm_script import ptp_joint_line, pvt_lines, queue_tag_line
 from suturecli.hardware.tm_state import TmStateClient
 
@@ -408,7 +408,7 @@ def test_busy_port_is_one_usage_error(robot, emulator):
 
 def test_pvt_segments_are_cubic_hermite():
     """MotionQueue interpolates a PVT segment as the cubic Hermite of its end positions and velocities."""
-    from suturecli.hardware.tm_motion import MotionQueue, PvtBlock
+    from suturecli.emulator.motion_queue import MotionQueue, PvtBlock
 
     big = np.full(6, 10.0)
     mq = MotionQueue(np.zeros(6), -big, big, big)

@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 from emulator_helpers import keep_talking, wait_tag
 
-from suturecli.hardware.emulator import Emulator, Fault
-from suturecli.hardware.emulator_arm import ServoLoop, profile_reference
+from suturecli.emulator.arm import ServoLoop, profile_reference
+from suturecli.emulator.motion_queue import MotionQueue
+from suturecli.emulator.script_parser import parse_script
+from suturecli.emulator.server import Emulator, Fault
 from suturecli.hardware.servo import ServoClient
 from suturecli.hardware.tm_listen import TmListenClient
-from suturecli.hardware.tm_motion import MotionQueue
-from suturecli.hardware.tm_script import parse_script, pvt_lines, queue_tag_line
+from suturecli.hardware.tm_script import pvt_lines, queue_tag_line
 from suturecli.hardware.tm_state import TmStateClient
 
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from suturecli.hardware.emulator import Emulator
+from suturecli.emulator.server import Emulator
 
 if TYPE_CHECKING:
     from typing_extensions import Self

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from emulator_helpers import wait_tag
 
+from suturecli.emulator.motion_queue import MotionQueue, PvtBlock
+from suturecli.emulator.server import Emulator
 from suturecli.errors import HardwareError
-from suturecli.hardware.emulator import Emulator
 from suturecli.hardware.tm_listen import TmListenClient
-from suturecli.hardware.tm_motion import MotionQueue, PvtBlock
 from suturecli.hardware.tm_script import PVT_ENTER, PVT_EXIT, pvt_lines, pvt_point_lines, queue_tag_line
 
 H = 0.025  # PVT segment time [s] (tm.min_segment_s)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from emulator_helpers import wait_until
 
+from suturecli.emulator.server import Emulator
 from suturecli.errors import TaskError
-from suturecli.hardware.emulator import Emulator
 from suturecli.hardware.tm_listen import TmListenClient
 from suturecli.hardware.tm_script import ptp_joint_line, pvt_lines, queue_tag_line
 

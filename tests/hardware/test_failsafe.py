@@ -9,16 +9,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from suturecli.hardware.emulator import Emulator
+from suturecli.emulator.recording import kill_trial, read_record, record_errors
+from suturecli.emulator.server import Emulator
+from suturecli.files.writers import RowWriter
 from suturecli.hardware.executor import LOG_HEADER, Endpoints, execute
-from suturecli.hardware.record import kill_trial, read_record, record_errors
+from suturecli.hardware.program import build_program
 from suturecli.hardware.servo import ServoClient
-from suturecli.hardware.stream import build_program
-from suturecli.kinematics import Kinematics, pose_rcm_error
-from suturecli.outputs import RowWriter
+from suturecli.model.kinematics import Kinematics, pose_rcm_error
 from suturecli.planning.body import BodyMonitor
 from suturecli.planning.segment import SUTURE
-from suturecli.resources import default_task_path
+from suturecli.spec.resources import default_task_path
 
 
 def _throw_s(plan) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from suturecli.hardware.progress import DiscLag, ProgressTracker
+from suturecli.hardware.plan_tracker import DiscLag, ProgressTracker
 
 
 def test_disc_lag_estimate_finds_a_drive_that_follows_12_ms_late():

@@ -16,10 +16,10 @@ import yaml
 from typer.testing import CliRunner
 
 from suturecli.cli import app
+from suturecli.emulator.server import Emulator
 from suturecli.errors import InfeasibleError
-from suturecli.hardware.emulator import Emulator
-from suturecli.hardware.stream import check_arm_path, pvt_grid
-from suturecli.resources import default_task_path, robots_dir
+from suturecli.hardware.program import check_arm_path, pvt_grid
+from suturecli.spec.resources import default_task_path, robots_dir
 
 runner = CliRunner()
 

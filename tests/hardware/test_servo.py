@@ -17,7 +17,7 @@ from suturecli.hardware.registers import (
     registers_to_int32,
 )
 from suturecli.hardware.servo import CountScale, Coupling, ServoClient, check_disc_path, parse_host_port
-from suturecli.robot import CouplingSection, ServoSection
+from suturecli.model.robot import CouplingSection, ServoSection
 
 
 def test_float32_high_word_first():

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from suturecli.errors import HardwareError, TaskError
 from suturecli.hardware.servo import ServoClient
-from suturecli.robot import ServoRegisters, ServoSection
+from suturecli.model.robot import ServoRegisters, ServoSection
 
 
 @pytest.fixture()

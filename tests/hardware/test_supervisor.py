@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from emulator_helpers import FAST, fast_emulator
 
-from suturecli.hardware.emulator import Fault
+from suturecli.emulator.server import Fault
+from suturecli.files.writers import RowWriter
 from suturecli.hardware.executor import LOG_HEADER, Endpoints, execute
-from suturecli.hardware.stream import build_program
+from suturecli.hardware.program import build_program
 from suturecli.hardware.supervisor import Feedback, Supervisor
 from suturecli.hardware.tm_state import TmStatus
-from suturecli.outputs import RowWriter
 from suturecli.planning.segment import SUTURE
-from suturecli.task import RunLimits
+from suturecli.spec.task import RunLimits
 
 SPEED = FAST
 OK_STATUS = TmStatus(False, True, False, 0)

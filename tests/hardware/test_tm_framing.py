@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from suturecli.emulator.script_parser import parse_script
 from suturecli.hardware.framing import (
     CPERR_CHECKSUM,
     CPERR_HEADER,
@@ -15,7 +16,7 @@ from suturecli.hardware.framing import (
     encode_packet,
 )
 from suturecli.hardware.tm_listen import ScriptReply, parse_tmsct_reply
-from suturecli.hardware.tm_script import parse_script, ptp_joint_line, pvt_lines
+from suturecli.hardware.tm_script import ptp_joint_line, pvt_lines
 
 VECTORS = [
     ("TMSCT", '1,ChangeBase("RobotBase")', b'$TMSCT,25,1,ChangeBase("RobotBase"),*08\r\n'),

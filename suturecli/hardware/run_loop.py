@@ -1,0 +1,246 @@
+"""The supervised loops of a run: the approach legs, the path with its PVT stream, and the waits between.
+
+Every loop reads the robot each cycle, logs the sample, keeps the listen node fed and hands the sample to
+the supervisor; the first breach ends the loop (`executor` then stops the robot).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..files.writers import RowWriter
+from ..model.kinematics import Kinematics, pose_rcm_error
+from ..planning.approach import Route
+from ..planning.body import BodyMonitor
+from ..planning.segment import PHASES
+from .links import Links
+from .plan_tracker import DiscLag, ProgressTracker
+from .program import RunProgram
+from .registers import registers_to_floats
+from .servo import Coupling
+from .streamer import PvtStreamer
+from .supervisor import Breach, Feedback, Supervisor
+from .tm_script import ptp_joint_line, queue_tag_line
+
+if TYPE_CHECKING:
+    from ..planning.planner import Plan
+
+TAG_APPROACH, TAG_PATH = 1, 2
+HEARTBEAT_S = 0.02  # TMSTA 00 link check period while moving
+START_TIMEOUT_S = 1.0  # the arm must start moving this soon after the trajectory is accepted
+AT_START_RAD = 1e-3  # within this of the start pose the approach is skipped
+DISC_AT_START_RAD = 5e-3
+ARM_STILL_RAD_S = 1e-4  # planned arm speed below which its feedback is not expected to change
+AT_END_RAD = 1e-3  # when the robot reports the path done the arm must be this close to its last pose
+
+
+@dataclass
+class RunState:
+    """Mutable state of one run (one thread): its links, log, supervisor and what it last measured."""
+
+    plan: Plan
+    program: RunProgram
+    links: Links
+    log: RowWriter
+    kin: Kinematics
+    coupling: Coupling
+    supervisor: Supervisor
+    monitor: BodyMonitor
+    t0: float = field(default_factory=time.monotonic)
+    last_regs: list[int] | None = None
+    last_change: float = 0.0
+    moved: bool = False
+    last_heartbeat: float = 0.0
+    rows: list[tuple] = field(default_factory=list)
+    last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
+    disc_target: np.ndarray | None = None  # last disc command: re-sent while waiting, so the drives' watchdog never trips
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+
+def phase_at(plan: Plan, s: float) -> str:
+    k = int(np.clip(np.searchsorted(plan.t - plan.t[0], s), 0, len(plan.t) - 1))
+    return PHASES[int(plan.phase[k])]
+
+
+def sample(run: RunState, approach: bool, s_hint: float | None, tracker: ProgressTracker | None) -> tuple:
+    """Read the arm and the servos once; log the row; return (feedback, s, q8, t_read)."""
+    links = run.links
+    t_read = run.now()
+    regs = links.state.read_joint_registers()
+    servo = links.servo.read_state()  # right after the arm: the wrist and the arm read as close in time as possible
+    status = links.state.read_status()
+    links.listen.poll(0.0)
+    if regs != run.last_regs:
+        if run.last_regs is not None:
+            run.moved = run.moved or not approach
+        run.last_regs, run.last_change = regs, t_read
+    q_arm = np.radians(registers_to_floats(regs, 6, f"TM Modbus {links.state.endpoint}"))
+    run.last_discs = servo.discs_rad
+    wrist = run.coupling.discs_to_joints(servo.discs_rad)[0, 1:3]
+    q = np.concatenate([q_arm, wrist])
+    pose = run.kin.pose(q)
+    tip = pose.p_base_jaw + pose.R_base_jaw @ run.plan.tip_in_jaw
+    rcm = pose_rcm_error(pose, run.plan.trocar)
+    in_body = run.monitor.in_body(pose)
+    s = tracker.update(q_arm, t_read) if tracker is not None else (s_hint or 0.0)
+    t_plan = run.plan.t - run.plan.t[0]
+    tip_d = np.array([np.interp(s, t_plan, run.plan.tip_d[:, k]) for k in range(3)])
+    tip_err = float(np.linalg.norm(tip - tip_d))
+    age = t_read - run.last_change
+    track = tracker.residual if tracker is not None else 0.0
+    fb = Feedback(tip_err, rcm, age, status, servo.faults, in_body, track)
+    phase = "approach" if approach else phase_at(run.plan, s)
+    run.log.write([t_read, phase, s, *q, *tip, tip_err, rcm, age, status.error, status.estop, any(servo.faults),
+                   in_body, track])
+    if not approach:
+        run.rows.append((s, q, t_read, tip_err, rcm, in_body))
+    return fb, s, q, t_read
+
+
+def heartbeat(run: RunState) -> Breach | None:
+    lst = run.links.listen
+    for answer in lst.take_status():
+        if answer.startswith("00,false"):
+            return Breach("project_stopped", f"robot left its listen node ({lst.endpoint} TMSTA 00 false)")
+    t = run.now()
+    if t - run.last_heartbeat >= HEARTBEAT_S:
+        lst.send_heartbeat()
+        run.last_heartbeat = t
+    silent = time.monotonic() - lst.last_rx
+    if lst.last_rx and silent > max(run.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S):
+        return Breach("link", f"listen node {lst.endpoint} silent for {silent * 1e3:.0f} ms")
+    return None
+
+
+def approach(run: RunState, speed_fraction: float, route: Route) -> Breach | None:
+    """Move along the checked route to the dock pose: wrist legs by ramped disc targets, arm legs by one PTP
+    each, at `speed_fraction` of the limits, one at a time; the instrument must stay outside the body."""
+    for kind, target in route.legs():
+        breach = wrist_leg(run, speed_fraction, target) if kind == "wrist" else arm_leg(run, speed_fraction, target)
+        if breach is not None:
+            return breach
+    return None
+
+
+def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None]) -> Breach | None:
+    """Sample, supervise and `step` until `done`; the discs keep receiving their last target meanwhile."""
+    deadline = run.now() + limit_s
+    while True:
+        fb, _, _, _ = sample(run, True, 0.0, None)
+        breach = run.supervisor.check(fb, on_path=False) or heartbeat(run)
+        if breach:
+            return breach
+        step()
+        if run.disc_target is not None:
+            run.links.servo.write_targets(run.disc_target)
+        if done():
+            return None
+        if run.now() > deadline:
+            return Breach("approach_timeout", f"dock pose not reached within {limit_s:.1f} s")
+        time.sleep(0.002)
+
+
+def arm_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
+    links = run.links
+    q_now = links.state.read_joints_rad()
+    if float(np.max(np.abs(q_now - target[:6]))) <= AT_START_RAD:
+        return None
+    links.listen.tags_reached.discard(TAG_APPROACH)
+    links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(TAG_APPROACH)])
+    vmax = run.plan.robot.limits.velocity[:6]
+    expect = 1.875 * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
+    return supervised_wait(run, lambda: TAG_APPROACH in links.listen.tags_reached, 2.0 * expect + 5.0, lambda: None)
+
+
+def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
+    links = run.links
+    goal = run.coupling.wrist_to_discs(np.array([target[6]]), np.array([target[7]]),
+                                       links.servo_cfg.grip_jaw_rad)[0]
+    disc_speed = speed_fraction * links.servo_cfg.max_speed_rad_s
+    now = links.servo.read_state().discs_rad.astype(float)
+    state = {"target": now.copy(), "t": run.now()}
+
+    def ramp() -> None:
+        t = run.now()
+        step = disc_speed * (t - state["t"])
+        state["target"] += np.clip(goal - state["target"], -step, step)
+        state["t"] = t
+        run.disc_target = state["target"].copy()
+
+    def reached() -> bool:
+        return float(np.max(np.abs(links.servo.read_state().discs_rad - goal))) < DISC_AT_START_RAD
+
+    limit_s = 2.0 * float(np.max(np.abs(now - goal))) / disc_speed + 5.0
+    return supervised_wait(run, reached, limit_s, ramp)
+
+
+def follow_path(run: RunState) -> tuple[bool, Breach | None]:
+    """Stream the path in look-ahead pieces and supervise it until done (True) or a breach."""
+    prog, links, tm = run.program, run.links, run.plan.robot.config.tm
+    streamer = PvtStreamer(prog, run.plan.loaded.task.run.lookahead_s, tm.min_segment_s, tm.pvt_dt_unit, TAG_PATH)
+    tracker = ProgressTracker(run.plan.t - run.plan.t[0], run.plan.q[:, :6])
+    disc_lag = DiscLag()
+    t_plan = run.plan.t - run.plan.t[0]
+    first = streamer.first()
+    links.listen.send_script(first.lines, timeout_s=2.0)
+    pending: list[tuple[str, list[str]]] = []
+    entries = links.listen.node_entries
+    accepted = run.now()
+    run.last_change, run.moved = accepted, False
+    period = 0.0
+    # Where the planned arm holds still (the wrist opening on the port's line) its feedback cannot change.
+    arm_still = np.abs(run.plan.qd[:, :6]).max(axis=1) < ARM_STILL_RAD_S
+    while True:
+        fb, s, q, t_read = sample(run, False, None, tracker)
+        done = streamer.closed and TAG_PATH in links.listen.tags_reached  # every PVT point executed
+        k = int(np.clip(np.searchsorted(t_plan, s), 0, len(t_plan) - 1))
+        if done or not run.moved or arm_still[max(k - 50, 0) : k + 50].any():
+            fb = fb._replace(feedback_age_s=0.0)  # standing still is expected: before the start, at the end, holds
+        if not run.moved and run.now() - accepted > START_TIMEOUT_S:
+            return False, Breach("feedback_stale", f"arm did not start {START_TIMEOUT_S:g} s after the trajectory was accepted")
+        s_now = s + tracker.rate() * (run.now() - t_read)  # where the arm is by now: the loop may have stalled
+        breach = run.supervisor.check(fb, on_path=True) or top_up_stream(run, streamer, s, s_now, pending) or heartbeat(run)
+        if breach is None and links.listen.node_entries != entries:
+            breach = Breach("project_stopped", f"the listen node {links.listen.endpoint} was left and re-entered "
+                                               f"(its data timeout?): the queued motion is gone")
+        if breach:
+            return False, breach
+        if done:
+            links.servo.write_targets(prog.discs[-1])
+            off = float(np.abs(q[:6] - run.plan.q[-1, :6]).max())
+            if off > AT_END_RAD:
+                return False, Breach("link", f"robot reports the trajectory done {np.degrees(off):.2f} deg short of its "
+                                             f"last pose (plan t = {s:.3f} s of {prog.duration_s:.3f} s)")
+            return True, None
+        # The discs follow where the arm is, plus the read latency and the drives' own lag (estimated), never
+        # further ahead than the arm's queue.
+        lag = disc_lag.measured(t_read, run.last_discs) if run.last_discs is not None else disc_lag.lag_s
+        lead = tracker.rate() * (run.now() - t_read + 0.5 * period + lag)
+        s_cmd = min(s + lead, streamer.sent_until_s if not streamer.closed else prog.duration_s)
+        target = np.array([np.interp(s_cmd, t_plan, prog.discs[:, j]) for j in range(4)])
+        links.servo.write_targets(target)
+        disc_lag.commanded(run.now(), target)
+        period = 0.8 * period + 0.2 * (run.now() - t_read)
+
+
+def top_up_stream(run: RunState, streamer: PvtStreamer, s: float, s_now: float,
+            pending: list[tuple[str, list[str]]]) -> Breach | None:
+    """Top the controller's queue up to the look-ahead past the measured plan time s; if by now (s_now) the
+    queue is about to run dry, stop the run deliberately rather than let the arm stall mid-throw."""
+    lst = run.links.listen
+    pending[:] = [(sid, lines) for sid, lines in pending if lst.check_reply(sid, lines) is None]
+    if streamer.running_dry(s_now):
+        return Breach("stream", f"only {streamer.queued_ahead_s(s_now) * 1e3:.0f} ms of motion left queued ahead of "
+                                f"the arm at plan t = {s_now:.3f} s: the control PC fell behind (stopped before the arm "
+                                f"runs dry)")
+    piece = streamer.next(s)
+    if piece is not None:
+        pending.append((lst.post_script(piece.lines), piece.lines))
+    return None
