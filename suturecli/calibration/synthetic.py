@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InfeasibleError
+from ..model.geometry import plane_basis
 from ..model.kinematics import ARM_DOF, Kinematics
 from ..model.robot import load_robot_config
 from ..planning.start import flange_ik, start_candidates
@@ -28,10 +29,7 @@ def cone_directions(axis: np.ndarray, cone_deg: float, n: int, rng: np.random.Ge
     Sorted by azimuth, so consecutive poses are near each other (as when the shaft is swept by hand).
     """
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
+    e1, e2 = plane_basis(axis)
     cos_max = math.cos(math.radians(cone_deg))
     cos_t = rng.uniform(cos_max, 1.0, n)  # uniform in cos(theta) = uniform by area on the cap
     sin_t = np.sqrt(1.0 - cos_t**2)

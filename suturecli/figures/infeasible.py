@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import INFEASIBLE_CATEGORIES, InfeasibleError
+from ..model.geometry import plane_basis
 from ..spec.task import LoadedTask, unit_normal
 from .kit import new_figure, save
 
@@ -87,10 +88,7 @@ def _scene(ax: Any, loaded: LoadedTask, exc: InfeasibleError, chain: tuple[np.nd
     P = np.array(pts)
     mid, half = 0.5 * (P.min(axis=0) + P.max(axis=0)), 0.55 * float(np.ptp(P, axis=0).max()) + 0.05
     c = np.asarray(task.stitches[0].entry)
-    a = np.cross(unit_normal(task), [1.0, 0.0, 0.0]) if abs(unit_normal(task)[0]) < 0.9 else np.cross(
-        unit_normal(task), [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(unit_normal(task), a)
+    a, b = plane_basis(unit_normal(task))
     s = np.linspace(-0.08, 0.08, 2)
     A, B = np.meshgrid(s, s)
     ax.plot_surface(*(c[:, None, None] + a[:, None, None] * A + b[:, None, None] * B), color=TISSUE, alpha=0.3)

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis.metrics import ToolTrace
+from ..model.geometry import plane_basis
 from ..planning.planner import Plan
 from ..planning.segment import INSERT, RETRACT, SUTURE, TRANSFER
 from ..spec.task import surface_point, unit_normal
@@ -20,15 +21,9 @@ TIP = {"color": "#1f3b73", "lw": 1.2}  # thin, dark, on top
 TISSUE = "#e8a0a0"
 
 
-def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a = np.cross(normal, [1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.cross(normal, [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    return a, np.cross(normal, a)
-
-
 def _patch(centre: np.ndarray, normal: np.ndarray, size: float, through: np.ndarray) -> tuple[np.ndarray, ...]:
     """A square of the plane through `through` with `normal`, centred near `centre`."""
-    a, b = _plane_basis(normal)
+    a, b = plane_basis(normal)
     c = centre - ((centre - through) @ normal) * normal
     s = np.linspace(-size, size, 2)
     A, B = np.meshgrid(s, s)
@@ -41,7 +36,7 @@ def _body_wall(ax: Any, plan: Plan) -> None:
     from ..planning.body import body_of
 
     body = body_of(plan.loaded.task)
-    a, b = _plane_basis(body.normal)
+    a, b = plane_basis(body.normal)
     r, th = np.meshgrid(np.linspace(0.0, body.radius_m, 2), np.linspace(0.0, 2 * np.pi, 48))
     pts = body.trocar[:, None, None] + a[:, None, None] * (r * np.cos(th)) + b[:, None, None] * (r * np.sin(th))
     ax.plot_surface(pts[0], pts[1], pts[2], color="tab:red", alpha=0.08, linewidth=0)

@@ -1,1 +1,1 @@
-"""The robot model: robot files (YAML + URDF) loaded into Pinocchio, its kinematics and point Jacobians."""
+"""The robot model: robot files (YAML + URDF) loaded into Pinocchio, its kinematics and point Jacobians, plane frames."""

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
+from ..model.geometry import plane_basis
 from ..model.kinematics import ARM_DOF, LWA, Kinematics
 
 MAX_JOINT_STEP_RAD = 0.2
@@ -38,10 +39,8 @@ def line_through(trocar: np.ndarray, direction: np.ndarray) -> Line:
     """The line through the trocar along `direction`, with a fixed normal basis."""
     u = np.asarray(direction, dtype=float)
     u = u / np.linalg.norm(u)
-    e = np.eye(3)[int(np.argmin(np.abs(u)))]
-    n1 = np.cross(u, e)
-    n1 /= np.linalg.norm(n1)
-    return Line(np.asarray(trocar, dtype=float), u, np.stack([n1, np.cross(u, n1)]))
+    # the helper is the base axis least aligned with u
+    return Line(np.asarray(trocar, dtype=float), u, np.stack(plane_basis(u, np.eye(3)[int(np.argmin(np.abs(u)))])))
 
 
 class LineSystem(NamedTuple):

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import TaskError
+from ..model.geometry import plane_basis
 
 MAX_CANDIDATES = 10000
 COORD_DECIMALS = 12  # candidate coordinates rounded to 1 pm: short, repr-stable numbers in the CSV and YAML
@@ -46,10 +47,9 @@ class Candidate(NamedTuple):
 def wall_basis(trocar: np.ndarray, normal: np.ndarray) -> WallBasis:
     """The wall plane through `trocar` with unit outward `normal`, and its in-plane axes."""
     n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = ref - (ref @ n) * n
-    u /= np.linalg.norm(u)
-    return WallBasis(np.asarray(trocar, dtype=float), u, np.cross(n, u), n)
+    a, b = plane_basis(n)
+    # u is the helper axis projected onto the wall: (h - (h.n) n) / |n x h| = -(n x (n x h)) / |n x h| = -b
+    return WallBasis(np.asarray(trocar, dtype=float), -b, a, n)
 
 
 def grid_half_width(radius_m: float, step_m: float) -> int:
