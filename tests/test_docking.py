@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import yaml
@@ -11,7 +9,7 @@ from body_rule import assert_body_rule, check_task_motion
 
 from suturecli.batch.sweep import apply_values
 from suturecli.errors import InfeasibleError, TaskError
-from suturecli.model.kinematics import Kinematics, needle_points_in_jaw
+from suturecli.model.kinematics import Kinematics, needle_points
 from suturecli.planning.line import line_system, line_through, solve_on_line
 from suturecli.planning.planner import plan_task
 from suturecli.planning.segment import DOCK, INSERT, RETRACT, SUTURE, TRANSFER
@@ -85,8 +83,7 @@ def test_dock_pose_is_on_the_port_line_with_everything_standoff_outside():
         off = (p - trocar) - ((p - trocar) @ u) * u
         assert np.linalg.norm(off) < 1e-9  # the shaft lies on the port's line
     assert np.abs(plan.q[0, 6:8]).max() < 1e-12  # wrist straight
-    needle = needle_points_in_jaw(task.needle.radius, math.radians(task.needle.arc_deg),
-                                  math.radians(task.needle.grasp_deg), 200)
+    needle = needle_points(task.needle, 200)
     pts = np.vstack([dock.p_base_jaw, dock.p_base_jaw + needle @ dock.R_base_jaw.T])
     height = (pts - trocar) @ np.asarray(task.tissue.normal)
     assert height.min() >= task.docking.standoff_m - 1e-9

@@ -4,6 +4,7 @@ formulas it replaced (figures, calibration, port line, port grid)."""
 from __future__ import annotations
 
 import numpy as np
+
 from suturecli.model.geometry import plane_basis
 from suturecli.planning.line import line_through
 from suturecli.ports.grid import wall_basis

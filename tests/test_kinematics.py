@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from suturecli.model.kinematics import ARM_DOF, needle_points_in_jaw, needle_tip_offset, rcm_distance
+from suturecli.model.kinematics import ARM_DOF, needle_points, needle_points_in_jaw, needle_tip_offset, rcm_distance
 from suturecli.planning.rcm import rcm_state
+from suturecli.spec.task import Needle
 
 H = 1e-6
 
@@ -92,6 +93,20 @@ def test_needle_tip_offset_lies_on_the_needle_circle():
     pts = needle_points_in_jaw(r, np.pi, beta)
     np.testing.assert_allclose(pts[0], tip, atol=1e-15)
     np.testing.assert_allclose(np.linalg.norm(pts - centre, axis=1), r, rtol=1e-12)
+
+
+def test_needle_points_of_a_section_equal_the_call_they_replaced():
+    """needle_points(task.needle, n, scale) is needle_points_in_jaw(r scale, radians(arc), radians(grasp), n), bit for
+    bit, whether the angles went through math.radians (planning, sim) or np.radians (body, figures, evaluation)."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        needle = Needle(radius=rng.uniform(0.005, 0.03), arc_deg=rng.uniform(90.0, 270.0),
+                        grasp_deg=rng.uniform(60.0, 200.0))
+        n, scale = int(rng.integers(2, 80)), float(rng.choice([1.0, rng.uniform(0.8, 1.2)]))
+        old = needle_points_in_jaw(needle.radius * scale, np.radians(needle.arc_deg), np.radians(needle.grasp_deg), n)
+        assert np.array_equal(needle_points(needle, n, scale), old)
+    assert np.array_equal(needle_points(needle), needle_points_in_jaw(needle.radius, np.radians(needle.arc_deg),
+                                                                      np.radians(needle.grasp_deg)))
 
 
 def test_rcm_distance_is_point_to_segment_distance():

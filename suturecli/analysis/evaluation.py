@@ -6,7 +6,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..model.kinematics import Kinematics, needle_points_in_jaw
+from ..model.kinematics import Kinematics, needle_points
 from ..model.robot import JOINT_NAMES
 from ..planning.body import NEEDLE_SAMPLES, body_of, insertion_depth, instrument_in_body
 from ..planning.planner import Plan, surface_height
@@ -106,8 +106,7 @@ class BodyWall(NamedTuple):
 def body_wall(plan: Plan, trace: ToolTrace, q: np.ndarray) -> BodyWall:
     """The body-wall checks of DESIGN.md "The surgical sequence" on a traced motion."""
     task = plan.loaded.task
-    needle = needle_points_in_jaw(task.needle.radius, np.radians(task.needle.arc_deg),
-                                  np.radians(task.needle.grasp_deg), NEEDLE_SAMPLES)
+    needle = needle_points(task.needle, NEEDLE_SAMPLES)
     in_body = instrument_in_body(body_of(task), trace.p_P, trace.p_tool, trace.p_yaw, trace.p_jaw, trace.R_jaw,
                                  needle)
     depth = insertion_depth(plan.trocar, trace.p_P, trace.p_tool)

@@ -44,11 +44,10 @@ def _body_wall(ax: Any, plan: Plan) -> None:
 
 def _needle_snapshots(plan: Plan, q: np.ndarray, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """(needle points, jaw polyline P_tool -> yaw axis -> jaw tip) at `count` instants, by forward kinematics."""
-    from ..model.kinematics import Kinematics, needle_points_in_jaw
+    from ..model.kinematics import Kinematics, needle_points
 
     kin = Kinematics(plan.robot)
-    needle = plan.loaded.task.needle
-    body = needle_points_in_jaw(needle.radius, np.radians(needle.arc_deg), np.radians(needle.grasp_deg))
+    body = needle_points(plan.loaded.task.needle)
     out = []
     for k in np.linspace(0, len(q) - 1, count).astype(int):
         pose = kin.pose(q[k])

@@ -7,12 +7,15 @@ axis), P_tool = shaft_end (wrist-pitch axis), jaw tip. P and P_tool do not depen
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from .robot import Robot
+
+if TYPE_CHECKING:
+    from ..spec.task import Needle
 
 ARM_DOF = 5  # q1..q5 move P and P_tool; q6 rolls the shaft about its own axis
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -122,6 +125,12 @@ def needle_points_in_jaw(radius: float, arc_rad: float, grasp_rad: float, n: int
     """Points along the whole needle (tip first) in the jaw frame, for drawing."""
     a = np.linspace(grasp_rad, grasp_rad - arc_rad, n)
     return radius * np.stack([np.cos(a) - 1.0, -np.sin(a), np.zeros_like(a)], axis=1)
+
+
+def needle_points(needle: Needle, n: int = 60, radius_scale: float = 1.0) -> np.ndarray:
+    """`needle_points_in_jaw` of a task's `needle` section (angles in degrees), its radius times radius_scale."""
+    return needle_points_in_jaw(needle.radius * radius_scale, math.radians(needle.arc_deg),
+                                math.radians(needle.grasp_deg), n)
 
 
 def rcm_distance(p_P: np.ndarray, p_tool: np.ndarray, trocar: np.ndarray) -> float:

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError, Where
-from ..model.kinematics import ARM_DOF, Kinematics, needle_points_in_jaw, pose_rcm_error
+from ..model.kinematics import ARM_DOF, Kinematics, needle_points, pose_rcm_error
 from ..spec.task import LoadedTask
 from .body import NEEDLE_SAMPLES, Body, BodyMonitor, body_of, instrument_in_body, lowest_wall_height
 from .line import line_through, solve_on_line
@@ -58,8 +58,7 @@ class Route(NamedTuple):
 
 
 def _needle(loaded: LoadedTask) -> np.ndarray:
-    n = loaded.task.needle
-    return needle_points_in_jaw(n.radius, math.radians(n.arc_deg), math.radians(n.grasp_deg), NEEDLE_SAMPLES)
+    return needle_points(loaded.task.needle, NEEDLE_SAMPLES)
 
 
 def _traced(kin: Kinematics, Q: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -117,11 +117,10 @@ class BodyMonitor:
     """Per-pose body checks for live feedback (`suture run`): one task's body and needle."""
 
     def __init__(self, task: Task) -> None:
-        from ..model.kinematics import needle_points_in_jaw
+        from ..model.kinematics import needle_points
 
         self.body = body_of(task)
-        n = task.needle
-        self.needle = needle_points_in_jaw(n.radius, np.radians(n.arc_deg), np.radians(n.grasp_deg), NEEDLE_SAMPLES)
+        self.needle = needle_points(task.needle, NEEDLE_SAMPLES)
 
     def _rows(self, pose) -> tuple[np.ndarray, ...]:
         return (pose.p_base_P[None], pose.p_base_tool[None], pose.p_base_yaw[None], pose.p_base_jaw[None],

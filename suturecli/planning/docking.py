@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError, Where
-from ..model.kinematics import Kinematics, needle_points_in_jaw
+from ..model.kinematics import Kinematics, needle_points
 from ..model.robot import JOINT_NAMES
 from ..spec.task import LoadedTask, surface_point, unit_normal
 from .body import NEEDLE_SAMPLES, body_of
@@ -83,8 +83,7 @@ def port_approach(kin: Kinematics, loaded: LoadedTask, q_suture: np.ndarray, lab
             f"but the trocar is only {h_trocar * 1e3:.1f} mm above the tissue", "docking", Where(segment=label),
             "raise the trocar or lower docking.cannula_m or motion.clearance_m", q_suture)
     R_dock = _dock_orientation(u, body.normal, pose.R_base_jaw)
-    needle = needle_points_in_jaw(task.needle.radius, math.radians(task.needle.arc_deg),
-                                  math.radians(task.needle.grasp_deg), NEEDLE_SAMPLES)
+    needle = needle_points(task.needle, NEEDLE_SAMPLES)
     offsets = np.vstack([np.zeros(3), o_yaw, o_jaw, o_jaw + needle])  # relative to P_tool, jaw frame
     lowest = float(np.min(offsets @ R_dock.T @ body.normal))
     depth_dock = (task.docking.standoff_m - lowest) / k
@@ -189,8 +188,7 @@ def wrist_segment(kin: Kinematics, loaded: LoadedTask, q_from: np.ndarray, wrist
     q = np.repeat(q_from[None, :], len(s), axis=0)
     q[:, 5:] = q_from[5:] + s[:, None] * dq  # linear in s: the spline reproduces it, timed by the quintic law
     task = loaded.task
-    needle = needle_points_in_jaw(task.needle.radius, math.radians(task.needle.arc_deg),
-                                  math.radians(task.needle.grasp_deg), NEEDLE_SAMPLES)
+    needle = needle_points(task.needle, NEEDLE_SAMPLES)
     fine = q_from + np.linspace(0.0, 1.0, 41)[:, None] * (q[-1] - q_from)
     pts = np.array([[p.p_base_jaw, *(p.p_base_jaw + needle @ p.R_base_jaw.T)] for p in map(kin.pose, fine)])
     path_m = float(np.linalg.norm(np.diff(pts, axis=0), axis=2).sum(axis=0).max())

@@ -94,11 +94,9 @@ def scene_markers(plan: Plan) -> SceneMarkers:
 
 def needle_drawing(plan: Plan, radius_scale: float = 1.0) -> np.ndarray:
     """Points along the real needle (the task's, radius x radius_scale) in the jaw frame (tip first)."""
-    from ..model.kinematics import needle_points_in_jaw
+    from ..model.kinematics import needle_points
 
-    needle = plan.loaded.task.needle
-    return needle_points_in_jaw(needle.radius * radius_scale, math.radians(needle.arc_deg),
-                                math.radians(needle.grasp_deg), 48)
+    return needle_points(plan.loaded.task.needle, 48, radius_scale)
 
 
 def build_plant(plan: Plan, settings: SimSettings) -> PybulletPlant:
