@@ -23,6 +23,7 @@ import math
 import yaml
 from pydantic import ValidationError
 
+from ..planning.trajectory import QUINTIC_PEAK_SPEED
 from ..spec.task import Task
 from .records import Job
 
@@ -44,7 +45,7 @@ def _docking_s(task: Task, entry: list[float]) -> tuple[float, int]:
     half = length / 2.0  # two moves along the line, one each side of the wrist's opening
     line_s = 2.0 * (half / d.speed_m_s + min(RAMP_S, half / d.speed_m_s))
     # the needle's far side sweeps about a quarter turn about the wrist as it opens, at the docking speed
-    wrist_s = max(WRIST_MIN_S, 1.875 * (DISTAL_M + 2.0 * task.needle.radius) * (math.pi / 2.0) / d.speed_m_s)
+    wrist_s = max(WRIST_MIN_S, QUINTIC_PEAK_SPEED * (DISTAL_M + 2.0 * task.needle.radius) * (math.pi / 2.0) / d.speed_m_s)
     return line_s + wrist_s, 2 * math.ceil(half / WAYPOINT_SPACING_M) + 11
 
 

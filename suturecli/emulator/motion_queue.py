@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..planning.trajectory import quintic_duration
+
 # Emulator error codes (the TM's own codes are not published; these name the cause in the register).
 ERR_JOINT_LIMIT = 0x1001
 ERR_SPEED_LIMIT = 0x1002
@@ -105,8 +107,8 @@ def _ptp_active(t0: float, q0: np.ndarray, move: Ptp, vmax: np.ndarray) -> _Acti
     dq = np.abs(move.q - q0)
     peak = move.speed_fraction * vmax
     accel = peak / move.accel_s
-    # Quintic peaks: speed 15/8 dq/T, acceleration 10/sqrt(3) dq/T^2.
-    T = max(float(np.max(1.875 * dq / peak)), float(np.sqrt(np.max(5.7735 * dq / accel))), 1e-3)
+    # Quintic peaks: speed 15/8 dq/T (planning.trajectory), acceleration 10/sqrt(3) dq/T^2.
+    T = max(float(np.max(quintic_duration(dq, peak))), float(np.sqrt(np.max(5.7735 * dq / accel))), 1e-3)
     n = 40
     tau = np.linspace(0.0, 1.0, n + 1)
     u = tau**3 * (10 - 15 * tau + 6 * tau**2)

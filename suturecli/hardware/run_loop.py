@@ -18,6 +18,7 @@ from ..model.kinematics import Kinematics, pose_rcm_error
 from ..planning.approach import Route
 from ..planning.body import BodyMonitor
 from ..planning.segment import PHASES
+from ..planning.trajectory import QUINTIC_PEAK_SPEED
 from .links import Links
 from .plan_tracker import DiscLag, ProgressTracker
 from .program import RunProgram
@@ -155,7 +156,7 @@ def arm_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach 
     links.listen.tags_reached.discard(TAG_APPROACH)
     links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(TAG_APPROACH)])
     vmax = run.plan.robot.limits.velocity[:6]
-    expect = 1.875 * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
+    expect = QUINTIC_PEAK_SPEED * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
     return supervised_wait(run, lambda: TAG_APPROACH in links.listen.tags_reached, 2.0 * expect + 5.0, lambda: None)
 
 

@@ -27,7 +27,7 @@ from ..spec.task import LoadedTask, surface_point, unit_normal
 from .body import NEEDLE_SAMPLES, body_of
 from .line import Line, line_through, solve_on_line
 from .segment import JawPath, Segment
-from .trajectory import cruise_law, time_law
+from .trajectory import cruise_law, quintic_duration, time_law
 from .wrist import solve_wrist
 
 WAYPOINT_SPACING_M = 0.002  # line waypoints (the spline between them stays on L to ~1e-10 m)
@@ -192,8 +192,8 @@ def wrist_segment(kin: Kinematics, loaded: LoadedTask, q_from: np.ndarray, wrist
     fine = q_from + np.linspace(0.0, 1.0, 41)[:, None] * (q[-1] - q_from)
     pts = np.array([[p.p_base_jaw, *(p.p_base_jaw + needle @ p.R_base_jaw.T)] for p in map(kin.pose, fine)])
     path_m = float(np.linalg.norm(np.diff(pts, axis=0), axis=2).sum(axis=0).max())
-    T = max(WRIST_MIN_S, 1.875 * path_m / task.docking.speed_m_s,
-            float(np.max(1.875 * np.abs(dq) / (WRIST_SPEED_FRACTION * vmax))))
+    T = max(WRIST_MIN_S, quintic_duration(path_m, task.docking.speed_m_s),
+            float(np.max(quintic_duration(np.abs(dq), WRIST_SPEED_FRACTION * vmax))))
     return Segment(kind, label, stitch, T, s, None, q, [], time_law, line)
 
 

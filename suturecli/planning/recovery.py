@@ -21,7 +21,7 @@ from ..model.kinematics import Kinematics, pose_rcm_error
 from .docking import retraction
 from .planner import Plan, sample_segments
 from .segment import RECOVER, JawPath, Segment
-from .trajectory import time_law
+from .trajectory import quintic_duration, time_law
 
 MATCH_M = 1e-3  # the measured tip and shaft must be this close to the plan to retrace it
 LEAD_IN_SPEED_FRACTION = 0.1
@@ -71,7 +71,7 @@ def _back(seg: Segment, u_from: float, label: str) -> Segment:
 def _lead_in(kin: Kinematics, q_from: np.ndarray, q_to: np.ndarray) -> Segment:
     """A slow joint move from the measured pose onto the plan (under 1 mm at the tip by construction)."""
     vmax = kin.robot.limits.velocity
-    T = max(LEAD_IN_MIN_S, float(np.max(1.875 * np.abs(q_to - q_from) / (LEAD_IN_SPEED_FRACTION * vmax))))
+    T = max(LEAD_IN_MIN_S, float(np.max(quintic_duration(np.abs(q_to - q_from), LEAD_IN_SPEED_FRACTION * vmax))))
     s = np.linspace(0.0, 1.0, 11)
     return Segment("retract", "recover (onto the plan)", 0, T, s, None, q_from + s[:, None] * (q_to - q_from), [])
 

@@ -6,7 +6,6 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 
 def time_law(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -19,6 +18,16 @@ def time_law(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     du = 30.0 * t * t * (1.0 - t) ** 2
     ddu = 60.0 * t * (1.0 - t) * (1.0 - 2.0 * t)
     return u, du, ddu
+
+
+# Peak speed of the quintic over its mean: u'(tau) = 30 tau^2 (1 - tau)^2 is largest at tau = 1/2, where it is
+# 30/16 = 15/8; a move of D in T peaks at (15/8) D / T, so a move whose speed must stay under v takes (15/8) D / v.
+QUINTIC_PEAK_SPEED = 15.0 / 8.0
+
+
+def quintic_duration(distance: float | np.ndarray, peak_speed: float | np.ndarray) -> float | np.ndarray:
+    """Duration T of a `time_law` move over `distance` that peaks at `peak_speed`: T = (15/8) D / v (elementwise)."""
+    return QUINTIC_PEAK_SPEED * distance / peak_speed
 
 
 TimeLaw = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]  # tau -> (u, u', u'')
@@ -66,6 +75,8 @@ def sample_segment(u_way: np.ndarray, q_way: np.ndarray, duration_s: float, t_lo
     q(u) is a C2 cubic spline through the waypoints; q(t) = q(u(t/T)), so
     qd = q'(u) u', qdd = q''(u) u'^2 + q'(u) u''.
     """
+    from scipy.interpolate import CubicSpline  # here: the emulator and the batch client use this module's constant
+
     spline = CubicSpline(u_way, q_way, axis=0, bc_type="not-a-knot")
     tau = np.clip(t_local / duration_s, 0.0, 1.0)
     u, du, ddu = law(tau)
