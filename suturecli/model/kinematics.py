@@ -94,7 +94,11 @@ class Kinematics:
         return pin.updateFramePlacement(self.model, self.data, self._f_jaw).translation.copy()
 
     def point_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(p_P, p_tool, J_P, J_tool): positions and 3x5 linear Jacobians over q1..q5 (eq. 3)."""
+        """(p_P, p_tool, J_P, J_tool): positions and 3x5 linear Jacobians over q1..q5 (eq. 3).
+
+        The one Pinocchio pass behind the RCM task (eq. 1-7), the line task and the waypoint solver; the online
+        controller (`sim.online`) makes the same calls inline, on its own data, for its 1 kHz budget.
+        """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         p_P = pin.updateFramePlacement(model, data, self._f_P).translation.copy()

@@ -14,11 +14,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
 from ..model.geometry import plane_basis
-from ..model.kinematics import ARM_DOF, LWA, Kinematics
+from ..model.kinematics import ARM_DOF, Kinematics
 
 MAX_JOINT_STEP_RAD = 0.2
 
@@ -53,13 +52,7 @@ class LineSystem(NamedTuple):
 
 def line_system(kin: Kinematics, q: np.ndarray, line: Line, p_tool_d: np.ndarray) -> LineSystem:
     """Jacobian and errors of the line task: P_tool at p_tool_d (on the line) and P on the line."""
-    model, data = kin.model, kin.data
-    ids = kin.robot.frame_ids
-    pin.computeJointJacobians(model, data, q)
-    P = pin.updateFramePlacement(model, data, ids["instrument_base"]).translation
-    T = pin.updateFramePlacement(model, data, ids["shaft_end"]).translation
-    J_P = pin.getFrameJacobian(model, data, ids["instrument_base"], LWA)[:3, :ARM_DOF]
-    J_T = pin.getFrameJacobian(model, data, ids["shaft_end"], LWA)[:3, :ARM_DOF]
+    P, T, J_P, J_T = kin.point_jacobians(q)
     A = np.vstack([J_T, line.normals @ J_P])
     return LineSystem(A, p_tool_d - T, line.normals @ (line.trocar - P))
 

@@ -15,7 +15,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
 from ..errors import InfeasibleError, Where
-from ..model.kinematics import ARM_DOF, LWA, Kinematics
+from ..model.kinematics import ARM_DOF, Kinematics
 
 MAX_STEP_M = 0.004  # largest tool move per iteration of solve_rcm_position
 MAX_JOINT_STEP_RAD = 0.2  # largest joint move per iteration
@@ -107,7 +107,7 @@ class _Workspace:
     """Preallocated buffers and frame ids for the hot loop of solve_rcm_position."""
 
     def __init__(self, kin: Kinematics) -> None:
-        self.model, self.data = kin.model, kin.data
+        self.kin, self.model, self.data = kin, kin.model, kin.data
         self.f_P, self.f_tool = kin.robot.frame_ids["instrument_base"], kin.robot.frame_ids["shaft_end"]
         self.J = np.zeros((6, ARM_DOF + 1))
         self.rhs = np.zeros(6)
@@ -138,12 +138,8 @@ def _shaft_residual(ws: _Workspace, q: np.ndarray, d: list[float], c: list[float
 
 def _newton_system(ws: _Workspace, q: np.ndarray, d: np.ndarray, c: np.ndarray) -> float:
     """Fill ws.J (eq. 6, full rank) and ws.rhs = [e_tool; e_RCM] (eq. 4-5) at q; returns lambda."""
-    model, data, J, rhs = ws.model, ws.data, ws.J, ws.rhs
-    pin.computeJointJacobians(model, data, q)
-    P = pin.updateFramePlacement(model, data, ws.f_P).translation
-    T = pin.updateFramePlacement(model, data, ws.f_tool).translation
-    J_P = pin.getFrameJacobian(model, data, ws.f_P, LWA)[:3, :ARM_DOF]
-    J_T = pin.getFrameJacobian(model, data, ws.f_tool, LWA)[:3, :ARM_DOF]
+    J, rhs = ws.J, ws.rhs
+    P, T, J_P, J_T = ws.kin.point_jacobians(q)
     axis = T - P
     lam = float((c - P) @ axis) / float(axis @ axis)
     J[:3, :ARM_DOF] = J_T

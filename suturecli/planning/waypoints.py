@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
-from ..model.kinematics import ARM_DOF, LWA, Kinematics
+from ..model.kinematics import ARM_DOF, Kinematics
 from ..model.robot import JOINT_NAMES
 from ..spec.task import LoadedTask
 from .compensation import not_converged
@@ -53,13 +53,8 @@ class SegmentSolver:
         n = len(Q)
         P, T = np.empty((n, 3)), np.empty((n, 3))
         JP, JT = np.empty((n, 3, ARM_DOF)), np.empty((n, 3, ARM_DOF))
-        model, data = self.model, self.data
         for i in range(n):
-            pin.computeJointJacobians(model, data, Q[i])
-            P[i] = pin.updateFramePlacement(model, data, self.f_P).translation
-            T[i] = pin.updateFramePlacement(model, data, self.f_T).translation
-            JP[i] = pin.getFrameJacobian(model, data, self.f_P, LWA)[:3, :ARM_DOF]
-            JT[i] = pin.getFrameJacobian(model, data, self.f_T, LWA)[:3, :ARM_DOF]
+            P[i], T[i], JP[i], JT[i] = self.kin.point_jacobians(Q[i])
         return P, T, JP, JT
 
     def _shaft_and_R6p(self, Q: np.ndarray):
