@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import EXIT_LIMITS, DivergenceError, InfeasibleError, SutureError
+from ..files.writers import json_ready
 from .folders import prepare_run_folder, write_outcome
 from .records import ACCEPTANCE, DIVERGED, INTERNAL, INVALID, OUT_DIR, ROBOT_DIR, TASK_FILE, Job, Outcome
 
@@ -67,10 +68,6 @@ def _clean(message: str, job: Job, root: Path) -> str:
     return " ".join(message.split())
 
 
-def _plain(value: Any) -> Any:
-    return value.item() if hasattr(value, "item") else str(value)
-
-
 def _category(exc: SutureError) -> str:
     if isinstance(exc, InfeasibleError):
         return exc.category
@@ -100,7 +97,7 @@ def _summary(out: Path, returned: dict[str, Any] | None) -> dict[str, Any] | Non
     path = out / "summary.json"
     if path.is_file():  # the written file is the record, in plain JSON types
         return json.loads(path.read_text(encoding="utf-8"))
-    return None if returned is None else json.loads(json.dumps(returned, default=_plain))
+    return None if returned is None else json.loads(json.dumps(json_ready(returned), default=str))
 
 
 def run_job(job: Job, dest: str | None = None) -> Outcome:

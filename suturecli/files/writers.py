@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -16,19 +17,24 @@ TIP_COLUMNS = ["tip_x_m", "tip_y_m", "tip_z_m"]
 FMT = "%.12g"
 
 
-def json_ready(d: dict[str, Any]) -> dict[str, Any]:
-    """Plain floats and ints for json.dump (numpy scalars are not serialisable)."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out[k] = json_ready(v)
-        elif isinstance(v, (list, tuple)):
-            out[k] = [json_ready(x) if isinstance(x, dict) else (x.item() if hasattr(x, "item") else x) for x in v]
-        elif hasattr(v, "item"):
-            out[k] = v.item()
-        else:
-            out[k] = v
-    return out
+def json_ready(value: Any, *, null_non_finite: bool = False) -> Any:
+    """`value` in plain JSON types, for every JSON file and summary the project writes or returns.
+
+    Dicts (keys kept, in order), lists and tuples (as lists) are converted item by item; numpy scalars become
+    Python numbers (json cannot serialise them) and numpy arrays lists. With null_non_finite, NaN and +-inf
+    (the figures of a diverged run) become None, JSON's null: JSON has no NaN. Anything else is returned as it is.
+    """
+    if isinstance(value, np.ndarray):
+        value = value.tolist()  # nested lists of Python numbers (a number for a 0-d array)
+    if isinstance(value, dict):
+        return {k: json_ready(v, null_non_finite=null_non_finite) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v, null_non_finite=null_non_finite) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if null_non_finite and isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def write_csv(path: Path, header: list[str], columns: list[np.ndarray], text: Sequence[Sequence[str]] = ()) -> None:

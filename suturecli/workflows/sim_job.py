@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -14,17 +13,6 @@ def sim_limits(loaded: Any) -> dict[str, float]:
     a = loaded.task.sim.acceptance
     return {"tip_error_m": a.tip_error_m, "rcm_error_m": a.rcm_error_m, "starts_outside_body": True,
             "ends_outside_body": True}
-
-
-def _finite_or_none(d: Any) -> Any:
-    # A diverged run has NaN figures; JSON has no NaN, so they are written as null.
-    if isinstance(d, dict):
-        return {k: _finite_or_none(v) for k, v in d.items()}
-    if isinstance(d, list):
-        return [_finite_or_none(v) for v in d]
-    if isinstance(d, float) and not math.isfinite(d):
-        return None
-    return d
 
 
 def _option_named(problem: str, given: dict[str, str]) -> str:
@@ -54,7 +42,7 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     up to the divergence; the exception's `summary` attribute is the summary).
     """
     from ..errors import DivergenceError, InfeasibleError, TaskError
-    from ..files.writers import write_csv, write_summary
+    from ..files.writers import json_ready, write_csv, write_summary
     from ..planning.planner import plan_task
     from ..sim.config import apply_overrides, resolve_settings
     from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
@@ -85,7 +73,7 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     limits = sim_limits(loaded)
     ev = evaluate_sim(plan, settings, result, limits)
     ev.summary["limits"] = limits
-    summary = _finite_or_none(ev.summary)
+    summary = json_ready(ev.summary, null_non_finite=True)  # a diverged run's NaN figures as null
     drawing = None
     if figures:  # drawn alongside the files (figure_pool: a second process where it pays)
         from ..figures.pool import start_figures
