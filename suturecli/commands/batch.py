@@ -18,36 +18,13 @@ class BatchCommand(str, Enum):
     sim = "sim"
 
 
-class _Progress:
-    """A rich progress bar on stderr and one line per finished task above it."""
+def _finished_line(record: Any) -> str:
+    """The line printed above the bar for a finished task (rich markup)."""
+    from rich.markup import escape
 
-    def __init__(self) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        self.progress = Progress(
-            TextColumn("batch"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-            console=Console(stderr=True), transient=True,
-        )
-        self.task: Any = None
-
-    def start(self, total: int) -> None:
-        self.progress.start()
-        self.task = self.progress.add_task("batch", total=total)
-
-    def done(self, record: Any) -> None:
-        from rich.markup import escape
-
-        o = record.outcome
-        tail = f"  {escape(o.message)}" if o.message else ""
-        self.progress.console.print(
-            f"{STATUS_MARKUP[o.status]}  {escape(record.entry.run)}  {o.wall_s:.1f} s{tail}", soft_wrap=True
-        )
-        self.progress.advance(self.task)
-
-    def stop(self) -> None:
-        if self.task is not None:  # stopping a display that never started prints a stray blank line
-            self.progress.stop()
+    o = record.outcome
+    tail = f"  {escape(o.message)}" if o.message else ""
+    return f"{STATUS_MARKUP[o.status]}  {escape(record.entry.run)}  {o.wall_s:.1f} s{tail}"
 
 
 @handle_errors
@@ -98,11 +75,18 @@ def batch(
         command=command.value, workers=workers, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout,
         figures=not no_figures, junit=junit,
     )
-    display = _Progress()
+    from ..reports.progress import ProgressBar
+
+    bar = ProgressBar("batch")
+
+    def done(record: Any) -> None:
+        bar.print(_finished_line(record), soft_wrap=True)
+        bar.update(advance=1)
+
     try:
-        result = run_batch(tasks, out, options, on_start=display.start, on_done=display.done)
+        result = run_batch(tasks, out, options, on_start=bar.start, on_done=done)
     finally:
-        display.stop()
+        bar.stop()
     c = counts(result.records)
     typer.echo(
         f"{len(result.records)} tasks: {c['passed']} passed, {c['failed']} failed, {c['error']} error "

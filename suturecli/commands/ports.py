@@ -11,37 +11,6 @@ from ..workflows.output_folder import output_dir
 from .common import OUT_HELP, TASK_HELP, handle_errors, resolve_task_path
 
 
-class _Progress:
-    """A rich progress bar on stderr counting candidates, and how many are feasible so far."""
-
-    def __init__(self) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        self.progress = Progress(
-            TextColumn("ports"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[feasible]} feasible"),
-            TimeElapsedColumn(), console=Console(stderr=True), transient=True,
-        )
-        self.task: Any = None
-        self.feasible = 0
-
-    def start(self, total: int) -> None:
-        self.progress.start()
-        self.task = self.progress.add_task("ports", total=total, feasible=0)
-
-    def done(self, row: Any) -> None:
-        self.feasible += row.feasible
-        if row.reason == "internal":  # a crash is not a property of the port: say so as it happens
-            from rich.markup import escape
-
-            self.progress.console.print(f"[red]error[/red]  trocar {list(row.candidate.point_m)}: {escape(row.message)}")
-        self.progress.update(self.task, advance=1, feasible=self.feasible)
-
-    def stop(self) -> None:
-        if self.task is not None:
-            self.progress.stop()
-
-
 def write_best(task_path: Path, folder: Path, trocar_m: list[float]) -> Path:
     """A copy of the task file in folder with `trocar` set to trocar_m (to 0.1 um), every other byte (comments)
     kept; a robot named by a relative path is pointed at the same file by its absolute path."""
@@ -109,11 +78,22 @@ def ports(
     from ..ports.port_files import write_port_map
 
     options = PortsOptions(radius_m=radius_m, step_m=step_m, workers=workers, scheduler=scheduler)
-    display = _Progress()
+    from ..reports.progress import ProgressBar
+
+    bar, feasible = ProgressBar("ports", note="{task.fields[feasible]} feasible"), [0]  # candidates, feasible so far
+
+    def done(row: Any) -> None:
+        feasible[0] += row.feasible
+        if row.reason == "internal":  # a crash is not a property of the port: say so as it happens
+            from rich.markup import escape
+
+            bar.print(f"[red]error[/red]  trocar {list(row.candidate.point_m)}: {escape(row.message)}")
+        bar.update(advance=1, feasible=feasible[0])
+
     try:
-        result = run_ports(path, options, on_start=display.start, on_done=display.done)
+        result = run_ports(path, options, on_start=lambda total: bar.start(total, feasible=0), on_done=done)
     finally:
-        display.stop()
+        bar.stop()
     folder = output_dir(out, result.loaded.name, "ports")
     summary = write_port_map(result, folder)
     reasons = ", ".join(f"{n} {r}" for r, n in summary["reasons"].items()) or "none"

@@ -9,35 +9,6 @@ import typer
 
 from .common import OUT_HELP, handle_errors, resolve_task_path, stderr_is_tty
 
-
-class _Progress:
-    """A rich progress bar on stderr, fed by the simulation loop every few hundred steps."""
-
-    def __init__(self, title: str) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-        self.bar = Progress(TextColumn(title), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                            TimeRemainingColumn(), console=Console(stderr=True), transient=True,
-                            refresh_per_second=5)
-        self.task = self.bar.add_task(title, total=1)
-
-    def __call__(self, k: int, n: int) -> None:
-        self.bar.update(self.task, completed=k, total=n)
-        if k >= n:  # the loop is done: end the bar's refresh thread, so the figures may be drawn in a forked process
-            refresh = getattr(self.bar.live, "_refresh_thread", None)  # rich signals it to stop but does not join it
-            self.bar.stop()
-            if refresh is not None:
-                refresh.join(timeout=1.0)
-
-    def __enter__(self) -> _Progress:  # noqa: PYI034 (final private class)
-        self.bar.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.bar.stop()
-
-
 # The CLI option behind each override (errors in a value name the option, not the task key).
 OPTION_FLAGS = {"control": "--control", "rate_hz": "--rate", "kp": "--kp", "kd": "--kd", "mass_scale": "--mass-scale",
                 "joint_damping": "--joint-damping", "sensor_noise": "--sensor-noise", "seed": "--seed",
@@ -95,7 +66,11 @@ def sim(
                  "mass_scale": mass_scale, "joint_damping": joint_damping, "sensor_noise": sensor_noise, "seed": seed,
                  "payload_kg": payload_kg, "friction_nm": friction_nm, "needle_radius_scale": needle_radius_scale}
     if stderr_is_tty():
-        with _Progress(f"sim {path.stem}") as bar:
+        from ..reports.progress import ProgressBar
+
+        # fed by the simulation loop every few hundred steps; it ends at the last one, before the figures (a fork)
+        with ProgressBar(f"sim {path.stem}", percent=True, refresh_per_second=5) as bar:
+            bar.start(1)
             summary = execute_sim(path, out, gui=gui, figures=not no_figures, progress=bar, option_names=OPTION_FLAGS,
                                   **overrides)
     else:
