@@ -19,6 +19,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import TaskError
 
@@ -46,9 +47,9 @@ class PivotFit(NamedTuple):
 
 
 def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle of the rotation R_a^T R_b [deg]."""
-    c = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
-    return math.degrees(math.acos(max(-1.0, min(1.0, float(c)))))
+    """Angle of the rotation R_a^T R_b [deg]: the norm of its axis-angle vector log3 (accurate at small angles too,
+    where acos((trace - 1) / 2) loses half the digits)."""
+    return math.degrees(float(np.linalg.norm(pin.log3(R_a.T @ R_b))))
 
 
 def weakest_rotation_deg(R: np.ndarray) -> float:

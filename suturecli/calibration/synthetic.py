@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InfeasibleError
 from ..model.geometry import plane_basis
@@ -90,10 +91,6 @@ def trocar_joint_sets(
     return np.array(out)
 
 
-def _skew(r: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
 def tip_ik(
     kin: Kinematics, seed: np.ndarray, p_tip_d: np.ndarray, z_d: np.ndarray, iters: int = 60
 ) -> np.ndarray | None:
@@ -111,7 +108,7 @@ def tip_ik(
         if float(np.abs(e).max()) < 1e-12:
             return q
         r = p_tip - oMf.translation
-        A = np.vstack([J[:3, :ARM_DOF] - _skew(r) @ J[3:, :ARM_DOF], R[:, :2].T @ J[3:, :ARM_DOF]])
+        A = np.vstack([J[:3, :ARM_DOF] - pin.skew(r) @ J[3:, :ARM_DOF], R[:, :2].T @ J[3:, :ARM_DOF]])
         dq = np.linalg.solve(A.T @ A + 1e-10 * np.eye(ARM_DOF), A.T @ e)
         big = float(np.abs(dq).max())
         if big > 0.3:

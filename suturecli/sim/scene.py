@@ -14,6 +14,7 @@ import math
 import xml.etree.ElementTree as ET
 
 import numpy as np
+import pinocchio as pin
 
 NEEDLE_LINK = "needle"
 NEEDLE_MASS_KG = 1e-9  # the needle itself (a stand-in: far below anything the dynamics could show)
@@ -121,59 +122,43 @@ def add_scene(root: ET.Element, tissue_point: np.ndarray, tissue_normal: np.ndar
             length=_fmt(TROCAR_RING_M[1]))
 
 
-def _transform(el: ET.Element | None) -> np.ndarray:
-    """4x4 of a URDF <origin> (identity when absent); rpy is extrinsic x-y-z: R = Rz(y) Ry(p) Rx(r)."""
-    T = np.eye(4)
+def _placement(el: ET.Element | None) -> pin.SE3:
+    """The placement of a URDF <origin> (identity when absent); rpy is extrinsic x-y-z: R = Rz(y) Ry(p) Rx(r)."""
     if el is None:
-        return T
-    x, y, z = (float(v) for v in el.get("xyz", "0 0 0").split())
-    r, p, w = (float(v) for v in el.get("rpy", "0 0 0").split())
-    cr, sr, cp, sp, cw, sw = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    Rz = np.array([[cw, -sw, 0], [sw, cw, 0], [0, 0, 1]])
-    T[:3, :3] = Rz @ Ry @ Rx
-    T[:3, 3] = (x, y, z)
-    return T
+        return pin.SE3.Identity()
+    xyz = np.array([float(v) for v in el.get("xyz", "0 0 0").split()])
+    r, p, y = (float(v) for v in el.get("rpy", "0 0 0").split())
+    return pin.SE3(pin.rpy.rpyToMatrix(r, p, y), xyz)
 
 
-def _rpy(R: np.ndarray) -> tuple[float, float, float]:
-    """Inverse of _transform's rotation, also at pitch +-90 deg (where roll is set to zero)."""
-    sp = -float(R[2, 0])
-    if abs(sp) > 1.0 - 1e-12:
-        return 0.0, math.copysign(math.pi / 2, sp), math.atan2(-float(R[0, 1]), float(R[1, 1]))
-    return math.atan2(float(R[2, 1]), float(R[2, 2])), math.asin(sp), math.atan2(float(R[1, 0]), float(R[0, 0]))
-
-
-def _set_origin(el: ET.Element, T: np.ndarray) -> None:
+def _set_origin(el: ET.Element, M: pin.SE3) -> None:
     origin = el.find("origin")
     if origin is None:
         origin = ET.Element("origin")
         el.insert(0, origin)
-    origin.set("xyz", " ".join(_fmt(v) for v in T[:3, 3]))
-    origin.set("rpy", " ".join(_fmt(v) for v in _rpy(T[:3, :3])))
+    origin.set("xyz", " ".join(_fmt(v) for v in M.translation))
+    origin.set("rpy", " ".join(_fmt(v) for v in pin.rpy.matrixToRpy(M.rotation)))
 
 
-def _inertial(link: ET.Element, T_link: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """(mass, COM, inertia about the COM) of a link in the frame T_link maps its own frame into."""
+def _inertial(link: ET.Element, M_link: pin.SE3) -> pin.Inertia:
+    """A link's spatial inertia (mass, COM, inertia about the COM) in the frame M_link maps its own frame into."""
     el = link.find("inertial")
     if el is None:
-        return 0.0, np.zeros(3), np.zeros((3, 3))
-    T = T_link @ _transform(el.find("origin"))
+        return pin.Inertia.Zero()
     mass = float(el.find("mass").get("value"))
     a = {k: float(el.find("inertia").get(k, "0")) for k in _INERTIA_KEYS}
     I = np.array([[a["ixx"], a["ixy"], a["ixz"]], [a["ixy"], a["iyy"], a["iyz"]], [a["ixz"], a["iyz"], a["izz"]]])
-    R = T[:3, :3]
-    return mass, T[:3, 3].copy(), R @ I @ R.T
+    return (M_link * _placement(el.find("origin"))).act(pin.Inertia(mass, np.zeros(3), I))
 
 
-def _write_inertial(link: ET.Element, mass: float, com: np.ndarray, I: np.ndarray) -> None:
+def _write_inertial(link: ET.Element, Y: pin.Inertia) -> None:
     old = link.find("inertial")
     if old is not None:
         link.remove(old)
+    I = Y.inertia
     el = ET.Element("inertial")
-    ET.SubElement(el, "origin", xyz=" ".join(_fmt(v) for v in com), rpy="0 0 0")
-    ET.SubElement(el, "mass", value=_fmt(mass))
+    ET.SubElement(el, "origin", xyz=" ".join(_fmt(v) for v in Y.lever), rpy="0 0 0")
+    ET.SubElement(el, "mass", value=_fmt(Y.mass))
     ET.SubElement(el, "inertia", ixx=_fmt(I[0, 0]), ixy=_fmt(I[0, 1]), ixz=_fmt(I[0, 2]), iyy=_fmt(I[1, 1]),
                   iyz=_fmt(I[1, 2]), izz=_fmt(I[2, 2]))
     link.insert(0, el)
@@ -184,7 +169,8 @@ def merge_fixed_links(root: ET.Element) -> None:
 
     The same rigid bodies with fewer links: PyBullet's Featherstone step costs per link, and its own
     URDF_MERGE_FIXED_LINKS gets the combined inertia wrong (tests/test_dynamics.py compares both
-    models' inverse dynamics). Inertias combine by the parallel-axis theorem about the joint COM.
+    models' inverse dynamics). Inertias combine by the parallel-axis theorem about the joint COM (the sum of
+    Pinocchio's spatial inertias, each moved into the parent frame by `SE3.act`).
     """
     links = {link.get("name"): link for link in root.findall("link")}
     while True:
@@ -192,23 +178,16 @@ def merge_fixed_links(root: ET.Element) -> None:
         if fixed is None:
             return
         parent, child = links[fixed.find("parent").get("link")], links[fixed.find("child").get("link")]
-        T = _transform(fixed.find("origin"))
-        (m1, c1, I1), (m2, c2, I2) = _inertial(parent, np.eye(4)), _inertial(child, T)
-        m = m1 + m2
-        c = (m1 * c1 + m2 * c2) / m
-        I = I1 + I2
-        for mi, ci in ((m1, c1), (m2, c2)):
-            d = ci - c
-            I = I + mi * (float(d @ d) * np.eye(3) - np.outer(d, d))
-        _write_inertial(parent, m, c, I)
+        M = _placement(fixed.find("origin"))
+        _write_inertial(parent, _inertial(parent, pin.SE3.Identity()) + _inertial(child, M))
         for tag in ("visual", "collision"):
             for el in child.findall(tag):
-                _set_origin(el, T @ _transform(el.find("origin")))
+                _set_origin(el, M * _placement(el.find("origin")))
                 parent.append(el)
         for joint in root.findall("joint"):
             if joint.find("parent").get("link") == child.get("name"):
                 joint.find("parent").set("link", parent.get("name"))
-                _set_origin(joint, T @ _transform(joint.find("origin")))
+                _set_origin(joint, M * _placement(joint.find("origin")))
         root.remove(fixed)
         root.remove(child)
         del links[child.get("name")]
