@@ -172,3 +172,31 @@ def test_rotation_angle_is_the_norm_of_log3() -> None:
         assert abs(rotation_angle_deg(R_a, R_b) - math.degrees(angle)) < 1e-12
     tiny = pin.exp3(np.array([1e-9, 0.0, 0.0]))
     assert abs(rotation_angle_deg(np.eye(3), tiny) - math.degrees(1e-9)) < 1e-20
+
+
+def test_sweep_tilt_and_stitch_rotation_are_the_old_matrices() -> None:
+    """batch.sweep: Ry(tilt_y) Rx(tilt_x) is rpyToMatrix(tilt_x, tilt_y, 0); the Rodrigues rotation about the unit
+    normal is exp3(angle n); the swept tissue matches the old formulas."""
+    from suturecli.batch.sweep import apply_values
+    from suturecli.spec.resources import default_task_path
+    from suturecli.spec.task_file import load_task
+
+    rng = np.random.default_rng(RNG_SEED + 6)
+    for _ in range(500):
+        tx, ty, rot = rng.uniform(-45.0, 45.0, 3) * 4.0
+        cx, sx, cy, sy = np.cos(np.radians(tx)), np.sin(np.radians(tx)), np.cos(np.radians(ty)), np.sin(np.radians(ty))
+        Rx = np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
+        Ry = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+        assert np.abs(pin.rpy.rpyToMatrix(math.radians(tx), math.radians(ty), 0.0) - Ry @ Rx).max() < 1e-15
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        k, a = pin.skew(n), np.radians(rot)
+        rodrigues = np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)
+        assert np.abs(pin.exp3(math.radians(rot) * n) - rodrigues).max() < 1e-15
+    task = load_task(default_task_path()).task
+    out = apply_values(task.model_dump(mode="json"), task, {"tissue_tilt_x_deg": 20.0, "tissue_tilt_y_deg": -10.0,
+                                                            "stitch_rotation_deg": 30.0})
+    n0 = np.asarray(task.tissue.normal, dtype=float)
+    n0 /= np.linalg.norm(n0)
+    R = _old_rpy_matrix(math.radians(20.0), math.radians(-10.0), 0.0)
+    assert np.abs(np.array(out["tissue"]["normal"]) - R @ n0).max() < 1e-15

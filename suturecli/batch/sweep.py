@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -58,23 +59,6 @@ def _draw(axis: list[float] | SweepRange, rng: np.random.Generator) -> float:
     return float(axis[int(rng.integers(len(axis)))])
 
 
-def _rot_x(deg: float) -> np.ndarray:
-    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_y(deg: float) -> np.ndarray:
-    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rot_axis(axis: np.ndarray, deg: float) -> np.ndarray:
-    """Rodrigues rotation about unit `axis`."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    a = np.radians(deg)
-    return np.eye(3) + np.sin(a) * k + (1.0 - np.cos(a)) * (k @ k)
-
-
 def _vec(v: np.ndarray) -> list[float]:
     return [float(x) for x in v]
 
@@ -85,12 +69,16 @@ def _move_tissue(data: dict[str, Any], task: Task, values: dict[str, float]) -> 
     pivot = surface_point(task)
     f = np.array([s.entry for s in task.stitches], dtype=float)
     g = np.array([s.exit for s in task.stitches], dtype=float)
-    R = _rot_y(values.get("tissue_tilt_y_deg", 0.0)) @ _rot_x(values.get("tissue_tilt_x_deg", 0.0))
+    import pinocchio as pin  # here: only a sweep that moves the tissue needs it in the batch client
+
+    # R = Ry(tilt_y) Rx(tilt_x): roll about x, then pitch about y (rpy with zero yaw)
+    R = pin.rpy.rpyToMatrix(math.radians(values.get("tissue_tilt_x_deg", 0.0)),
+                            math.radians(values.get("tissue_tilt_y_deg", 0.0)), 0.0)
     n = R @ n
     f, g = pivot + (f - pivot) @ R.T, pivot + (g - pivot) @ R.T
     if "stitch_rotation_deg" in values:
         centre = ((f + g) / 2.0).mean(axis=0)
-        Rn = _rot_axis(n, values["stitch_rotation_deg"])
+        Rn = pin.exp3(math.radians(values["stitch_rotation_deg"]) * n)  # about the tilted normal (Rodrigues)
         f, g = centre + (f - centre) @ Rn.T, centre + (g - centre) @ Rn.T
     shift = np.array([values.get("stitch_dx_m", 0.0), values.get("stitch_dy_m", 0.0), 0.0])
     shift -= (shift @ n) * n  # stay on the (possibly tilted) tissue plane
