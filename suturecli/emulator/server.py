@@ -38,16 +38,10 @@ TICK_S = 0.002  # wall-clock period of the state update and the record
 class Emulator(EmulatedController):
     """Loopback TM5-700 (listen node + Modbus state) and disc servos; `start()` serves in a thread.
 
-    Args:
-        robot: a loaded Robot, or a bundled robot name / robot YAML path.
+    Args (robot, speed, faults, arm and listen_data_timeout_s as in `EmulatedController`):
         host: address to listen on (tests: always 127.0.0.1).
         tm_port, modbus_port, servo_port: ports; 0 picks a free one (read the attribute after start()).
-        speed: emulated seconds per wall-clock second.
         record: CSV file of the joints the arm reached, t_s,q1..q8 [s, rad].
-        faults: Fault(kind, at_s[, joint]) or "kind@seconds" / "stick:J@seconds", timed from the first motion.
-        arm: "servo" (joints and discs through their position loops) or "ideal" (exactly as commanded).
-        listen_data_timeout_s: the listen node's data timeout [s], 0 = off; None: the robot file's
-            `tm.listen_data_timeout_s`.
     """
 
     def __init__(
