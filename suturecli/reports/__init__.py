@@ -1,1 +1,2 @@
-"""What a command tells the user: terminal tables of a summary, and what an infeasible task leaves behind."""
+"""What a command tells the user: terminal tables of a summary, its progress bar, and what an infeasible task leaves
+behind."""
