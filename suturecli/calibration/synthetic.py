@@ -12,8 +12,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InfeasibleError
+from ..model.geometry import plane_basis
 from ..model.kinematics import ARM_DOF, Kinematics
 from ..model.robot import load_robot_config
 from ..planning.start import flange_ik, start_candidates
@@ -28,10 +30,7 @@ def cone_directions(axis: np.ndarray, cone_deg: float, n: int, rng: np.random.Ge
     Sorted by azimuth, so consecutive poses are near each other (as when the shaft is swept by hand).
     """
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
+    e1, e2 = plane_basis(axis)
     cos_max = math.cos(math.radians(cone_deg))
     cos_t = rng.uniform(cos_max, 1.0, n)  # uniform in cos(theta) = uniform by area on the cap
     sin_t = np.sqrt(1.0 - cos_t**2)
@@ -92,10 +91,6 @@ def trocar_joint_sets(
     return np.array(out)
 
 
-def _skew(r: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
 def tip_ik(
     kin: Kinematics, seed: np.ndarray, p_tip_d: np.ndarray, z_d: np.ndarray, iters: int = 60
 ) -> np.ndarray | None:
@@ -113,7 +108,7 @@ def tip_ik(
         if float(np.abs(e).max()) < 1e-12:
             return q
         r = p_tip - oMf.translation
-        A = np.vstack([J[:3, :ARM_DOF] - _skew(r) @ J[3:, :ARM_DOF], R[:, :2].T @ J[3:, :ARM_DOF]])
+        A = np.vstack([J[:3, :ARM_DOF] - pin.skew(r) @ J[3:, :ARM_DOF], R[:, :2].T @ J[3:, :ARM_DOF]])
         dq = np.linalg.solve(A.T @ A + 1e-10 * np.eye(ARM_DOF), A.T @ e)
         big = float(np.abs(dq).max())
         if big > 0.3:

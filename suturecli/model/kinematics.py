@@ -7,12 +7,15 @@ axis), P_tool = shaft_end (wrist-pitch axis), jaw tip. P and P_tool do not depen
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from .robot import Robot
+
+if TYPE_CHECKING:
+    from ..spec.task import Needle
 
 ARM_DOF = 5  # q1..q5 move P and P_tool; q6 rolls the shaft about its own axis
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -91,7 +94,11 @@ class Kinematics:
         return pin.updateFramePlacement(self.model, self.data, self._f_jaw).translation.copy()
 
     def point_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(p_P, p_tool, J_P, J_tool): positions and 3x5 linear Jacobians over q1..q5 (eq. 3)."""
+        """(p_P, p_tool, J_P, J_tool): positions and 3x5 linear Jacobians over q1..q5 (eq. 3).
+
+        The one Pinocchio pass behind the RCM task (eq. 1-7), the line task and the waypoint solver; the online
+        controller (`sim.online`) makes the same calls inline, on its own data, for its 1 kHz budget.
+        """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         p_P = pin.updateFramePlacement(model, data, self._f_P).translation.copy()
@@ -122,6 +129,12 @@ def needle_points_in_jaw(radius: float, arc_rad: float, grasp_rad: float, n: int
     """Points along the whole needle (tip first) in the jaw frame, for drawing."""
     a = np.linspace(grasp_rad, grasp_rad - arc_rad, n)
     return radius * np.stack([np.cos(a) - 1.0, -np.sin(a), np.zeros_like(a)], axis=1)
+
+
+def needle_points(needle: Needle, n: int = 60, radius_scale: float = 1.0) -> np.ndarray:
+    """`needle_points_in_jaw` of a task's `needle` section (angles in degrees), its radius times radius_scale."""
+    return needle_points_in_jaw(needle.radius * radius_scale, math.radians(needle.arc_deg),
+                                math.radians(needle.grasp_deg), n)
 
 
 def rcm_distance(p_P: np.ndarray, p_tool: np.ndarray, trocar: np.ndarray) -> float:

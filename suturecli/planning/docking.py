@@ -21,13 +21,13 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError, Where
-from ..model.kinematics import Kinematics, needle_points_in_jaw
+from ..model.kinematics import Kinematics, needle_points
 from ..model.robot import JOINT_NAMES
 from ..spec.task import LoadedTask, surface_point, unit_normal
 from .body import NEEDLE_SAMPLES, body_of
 from .line import Line, line_through, solve_on_line
 from .segment import JawPath, Segment
-from .trajectory import cruise_law, time_law
+from .trajectory import cruise_law, quintic_duration, time_law
 from .wrist import solve_wrist
 
 WAYPOINT_SPACING_M = 0.002  # line waypoints (the spline between them stays on L to ~1e-10 m)
@@ -83,8 +83,7 @@ def port_approach(kin: Kinematics, loaded: LoadedTask, q_suture: np.ndarray, lab
             f"but the trocar is only {h_trocar * 1e3:.1f} mm above the tissue", "docking", Where(segment=label),
             "raise the trocar or lower docking.cannula_m or motion.clearance_m", q_suture)
     R_dock = _dock_orientation(u, body.normal, pose.R_base_jaw)
-    needle = needle_points_in_jaw(task.needle.radius, math.radians(task.needle.arc_deg),
-                                  math.radians(task.needle.grasp_deg), NEEDLE_SAMPLES)
+    needle = needle_points(task.needle, NEEDLE_SAMPLES)
     offsets = np.vstack([np.zeros(3), o_yaw, o_jaw, o_jaw + needle])  # relative to P_tool, jaw frame
     lowest = float(np.min(offsets @ R_dock.T @ body.normal))
     depth_dock = (task.docking.standoff_m - lowest) / k
@@ -189,13 +188,12 @@ def wrist_segment(kin: Kinematics, loaded: LoadedTask, q_from: np.ndarray, wrist
     q = np.repeat(q_from[None, :], len(s), axis=0)
     q[:, 5:] = q_from[5:] + s[:, None] * dq  # linear in s: the spline reproduces it, timed by the quintic law
     task = loaded.task
-    needle = needle_points_in_jaw(task.needle.radius, math.radians(task.needle.arc_deg),
-                                  math.radians(task.needle.grasp_deg), NEEDLE_SAMPLES)
+    needle = needle_points(task.needle, NEEDLE_SAMPLES)
     fine = q_from + np.linspace(0.0, 1.0, 41)[:, None] * (q[-1] - q_from)
     pts = np.array([[p.p_base_jaw, *(p.p_base_jaw + needle @ p.R_base_jaw.T)] for p in map(kin.pose, fine)])
     path_m = float(np.linalg.norm(np.diff(pts, axis=0), axis=2).sum(axis=0).max())
-    T = max(WRIST_MIN_S, 1.875 * path_m / task.docking.speed_m_s,
-            float(np.max(1.875 * np.abs(dq) / (WRIST_SPEED_FRACTION * vmax))))
+    T = max(WRIST_MIN_S, quintic_duration(path_m, task.docking.speed_m_s),
+            float(np.max(quintic_duration(np.abs(dq), WRIST_SPEED_FRACTION * vmax))))
     return Segment(kind, label, stitch, T, s, None, q, [], time_law, line)
 
 

@@ -14,10 +14,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
-from ..model.kinematics import ARM_DOF, LWA, Kinematics
+from ..model.geometry import plane_basis
+from ..model.kinematics import ARM_DOF, Kinematics
 
 MAX_JOINT_STEP_RAD = 0.2
 
@@ -38,10 +38,8 @@ def line_through(trocar: np.ndarray, direction: np.ndarray) -> Line:
     """The line through the trocar along `direction`, with a fixed normal basis."""
     u = np.asarray(direction, dtype=float)
     u = u / np.linalg.norm(u)
-    e = np.eye(3)[int(np.argmin(np.abs(u)))]
-    n1 = np.cross(u, e)
-    n1 /= np.linalg.norm(n1)
-    return Line(np.asarray(trocar, dtype=float), u, np.stack([n1, np.cross(u, n1)]))
+    # the helper is the base axis least aligned with u
+    return Line(np.asarray(trocar, dtype=float), u, np.stack(plane_basis(u, np.eye(3)[int(np.argmin(np.abs(u)))])))
 
 
 class LineSystem(NamedTuple):
@@ -54,13 +52,7 @@ class LineSystem(NamedTuple):
 
 def line_system(kin: Kinematics, q: np.ndarray, line: Line, p_tool_d: np.ndarray) -> LineSystem:
     """Jacobian and errors of the line task: P_tool at p_tool_d (on the line) and P on the line."""
-    model, data = kin.model, kin.data
-    ids = kin.robot.frame_ids
-    pin.computeJointJacobians(model, data, q)
-    P = pin.updateFramePlacement(model, data, ids["instrument_base"]).translation
-    T = pin.updateFramePlacement(model, data, ids["shaft_end"]).translation
-    J_P = pin.getFrameJacobian(model, data, ids["instrument_base"], LWA)[:3, :ARM_DOF]
-    J_T = pin.getFrameJacobian(model, data, ids["shaft_end"], LWA)[:3, :ARM_DOF]
+    P, T, J_P, J_T = kin.point_jacobians(q)
     A = np.vstack([J_T, line.normals @ J_P])
     return LineSystem(A, p_tool_d - T, line.normals @ (line.trocar - P))
 
