@@ -23,7 +23,11 @@ def emulate(
         list[str] | None,
         typer.Option("--fault", help="KIND@SECONDS of emulated time after the first motion starts (repeatable); KIND: estop, drop, stall, servo, garble, or stick:J (joint J 1..8 stops following, feedback stays live)."),
     ] = None,
-    speed: Annotated[float, typer.Option("--speed", help="Emulated time per wall-clock time.")] = 1.0,
+    quirk: Annotated[
+        list[str] | None,
+        typer.Option("--quirk", metavar="NAME[:VALUE]", help="A controller behaviour the TM documentation leaves open (repeatable): status-no-keepalive, stop0-current-packet, no-tag-push, stale-tags, slow-stop-reply:S, packet-join:N, status-block-refused, data-timeout:S, exit-keeps-motion (README \"Emulator quirks\")."),
+    ] = None,
+    speed: Annotated[float, typer.Option("--speed", help="Emulated time per wall-clock time, 0.25..10. The timeouts on link silence (the listen node's data timeout, the drives' command watchdog) stay in wall-clock time: a client keeps the same packet rate at any speed.")] = 1.0,
     arm: Annotated[
         str,
         typer.Option("--arm", metavar="servo|ideal", help="servo: joints and discs follow through their position loops (robot file `response`); ideal: exactly as commanded, stops at once."),
@@ -34,21 +38,22 @@ def emulate(
 
     A port already in use exits 2 naming the option.
 
-    Example: suture emulate --record rec.csv --fault stick:2@3
+    Example: suture emulate --record rec.csv --fault stick:2@3 --quirk no-tag-push
     """
     import math
 
-    from ..emulator.server import Emulator, parse_fault
+    from ..emulator.server import Emulator, parse_fault, parse_quirks
     from ..errors import TaskError
 
     for option, port in (("--tm-port", tm_port), ("--modbus-port", modbus_port), ("--servo-port", servo_port)):
         if not 0 <= port <= 65535:
             raise TaskError(f"{option}: {port} is not a TCP port (0..65535; 0 = any free port)")
-    if not (math.isfinite(speed) and speed > 0.0):
-        raise TaskError(f"--speed: {speed:g} must be a positive number")
+    if not (math.isfinite(speed) and 0.25 <= speed <= 10.0):
+        raise TaskError(f"--speed: {speed:g} must be in 0.25..10 (emulated time per wall-clock time)")
     faults = tuple(parse_fault(f) for f in (fault or []))
+    quirks = parse_quirks(quirk or [])
     emu = Emulator(robot, host=host, tm_port=tm_port, modbus_port=modbus_port, servo_port=servo_port,
-                   speed=speed, record=record, faults=faults, arm=arm)
+                   speed=speed, record=record, faults=faults, arm=arm, quirks=quirks)
     done = threading.Event()
 
     def _stop(signum: int, frame: Any) -> None:
@@ -60,7 +65,7 @@ def emulate(
         typer.echo(
             f"emulating {emu.robot.name} on {host}: listen node :{emu.tm_port}, Modbus :{emu.modbus_port}, "
             f"servos :{emu.servo_port} (speed {speed:g}x, {arm} arm, listen data timeout "
-            f"{emu.data_timeout_s:g} s); Ctrl-C to stop"
+            f"{emu.data_timeout_s:g} s wall clock; quirks: {', '.join(quirks.names) or 'none'}); Ctrl-C to stop"
         )
         while not done.wait(0.2):
             pass

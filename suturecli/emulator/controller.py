@@ -8,7 +8,9 @@ exactly where they are commanded and stops act at once. Joint limits come from t
 
 The emulated project loops every exit of its Listen node back into it: after `ScriptExit()`, a priority
 `ScriptExit(0)` or a data timeout the node is entered again once the arm is at rest, and the entry message
-goes to the clients connected then.
+goes to the clients connected then. The timeouts on link silence (the node's data timeout, the drives'
+command watchdog) count wall-clock time whatever `speed` is: they watch the network, not the motion.
+`quirks` switches the points the TM documentation leaves open (quirks.py).
 """
 
 from __future__ import annotations
@@ -26,10 +28,11 @@ from scipy.spatial.transform import Rotation
 from ..errors import TaskError
 from ..hardware.tm_state import COIL_PLAY_PAUSE, COIL_STOP
 from .arm import ServoLoop, brake_reference, profile_reference, rate_limited_reference
-from .faults import Fault, apply_fault, parse_fault
+from .faults import Fault, fire_due_faults, parse_fault
 from .listen_node import NODE_MESSAGE, ListenNode
 from .modbus_devices import DiscDrive, TmTable
 from .motion_queue import MotionQueue
+from .quirks import Quirks
 
 ARM_MODES = ("ideal", "servo")
 ARM_SETTLE_RAD = 1e-7  # below float32 deg resolution on Modbus (1e-7 relative at ~100 deg)
@@ -45,8 +48,9 @@ class EmulatedController:
         speed: emulated seconds per wall-clock second.
         faults: Fault(kind, at_s[, joint]) or "kind@seconds" / "stick:J@seconds", timed from the first motion.
         arm: "servo" (joints and discs through their position loops) or "ideal" (exactly as commanded).
-        listen_data_timeout_s: the listen node's data timeout [s], 0 = off; None: the robot file's
-            `tm.listen_data_timeout_s`.
+        listen_data_timeout_s: the listen node's data timeout [s of wall-clock silence], 0 = off; None: the
+            robot file's `tm.listen_data_timeout_s` (the `data-timeout:S` quirk overrides both).
+        quirks: the controller's answers to what the documentation leaves open (default: none).
     """
 
     def __init__(
@@ -56,6 +60,7 @@ class EmulatedController:
         faults: tuple[Fault | str, ...] | list[Fault | str] = (),
         arm: str = "servo",
         listen_data_timeout_s: float | None = None,
+        quirks: Quirks = Quirks(),
     ) -> None:
         from ..hardware.servo import CountScale, Coupling
         from ..model.kinematics import Kinematics
@@ -70,11 +75,13 @@ class EmulatedController:
         if arm not in ARM_MODES:
             raise TaskError(f"--arm: {arm!r} must be one of {', '.join(ARM_MODES)}")
         timeout = cfg.tm.listen_data_timeout_s if listen_data_timeout_s is None else float(listen_data_timeout_s)
+        timeout = timeout if quirks.data_timeout_s is None else quirks.data_timeout_s
         if not (math.isfinite(timeout) and timeout >= 0.0):
             raise TaskError(f"listen_data_timeout_s: {timeout} must be >= 0 s (0 = off)")
         self.speed = float(speed)
         self.arm_mode = arm
         self.data_timeout_s = timeout
+        self.quirks = quirks
         self.faults = [parse_fault(f) if isinstance(f, str) else f for f in faults]
         self.servo_cfg, self.coupling, self.scale = cfg.servo, Coupling(cfg.coupling), CountScale.of(cfg.servo)
         self.cycle_s = float(cfg.response.cycle_s)
@@ -83,7 +90,7 @@ class EmulatedController:
         arm_resp, disc_resp = cfg.response.arm, cfg.response.discs
         self.motion = MotionQueue(
             np.zeros(6), lim.lower[:6].copy(), lim.upper[:6].copy(), lim.velocity[:6].copy(),
-            stop_decel=np.array(arm_resp.stop_decel_rad_s2) if servo_arm else None,
+            stop_decel=np.array(arm_resp.stop_decel_rad_s2) if servo_arm else None, join_points=quirks.packet_join_points,
         )
         self.arm = ServoLoop(np.zeros(6), arm_resp.bandwidth_hz, arm_resp.damping_ratio,
                              np.array(arm_resp.accel_limit_rad_s2), lim.velocity[:6], ARM_SETTLE_RAD)
@@ -169,18 +176,31 @@ class EmulatedController:
             self.events.append((self.now(), f"error 0x{int(code):X}"))
 
     # ----------------------------------------------------------------- listen node hooks
-    def on_packet(self) -> None:
-        """A packet arrived at the listen node: the data timeout starts over."""
+    def on_packet(self, header: str) -> None:
+        """A packet (`header`: TMSCT, TMSTA, or "" for a bad one) arrived at the listen node: the data timeout
+        starts over (with the status-no-keepalive quirk, only for TMSCT)."""
         self._update()
         with self._lock:
-            if self.listen_mode:
+            if self.listen_mode and (header == "TMSCT" or not self.quirks.status_no_keepalive):
                 self._last_packet_s = self.now()
 
     def exit_node(self, why: str) -> None:
         """Leave the listen node by its fail path now (ScriptExit(0)): stop, then the flow loops back."""
         with self._lock:
-            self.motion.stop(self._sim_t)
+            if not self.quirks.exit_keeps_motion:
+                self.motion.stop(self._sim_t)
             self._leave_node(why)
+
+    def took_motion(self) -> None:
+        """A script queued motion: with the stale-tags quirk, the tags the last stop cleared are reported done."""
+        with self._lock:
+            stale, self.motion.cleared_tags = self.motion.cleared_tags, []
+            if self.quirks.stale_tags and stale:
+                for n in stale:
+                    self.motion._reach(n)
+                self._reached(stale)
+                self.events.append((self._sim_t, f"stale tags reported done: {stale}"))
+        self._flush_posts()
 
     def _leave_node(self, why: str) -> None:
         self.listen_mode = False
@@ -225,7 +245,7 @@ class EmulatedController:
                 if d.disabled_at_s is not None:
                     self.events.append((d.disabled_at_s, f"servo hold: disc drive {i + 1} (enable := 0)"))
                     d.disabled_at_s = None
-            self._fire_faults(self._sim_t)
+            fire_due_faults(self, self._sim_t)
         self._flush_posts()
 
     def _cycle(self, tk: float) -> None:
@@ -274,22 +294,26 @@ class EmulatedController:
         return np.where(np.isnan(stuck), q, stuck)
 
     def _data_deadline(self) -> float:
-        """Emulator time the listen node's data timeout runs out (inf: off, or no packet since entering)."""
+        """Emulator time the listen node's data timeout runs out (inf: off, or no packet since entering).
+
+        The timeout is wall-clock silence: data_timeout_s of wall time is speed x as much emulator time.
+        """
         if not self.listen_mode or self._last_packet_s is None or self.data_timeout_s <= 0.0:
             return math.inf
-        return self._last_packet_s + self.data_timeout_s
+        return self._last_packet_s + self.data_timeout_s * self.speed
 
     def _next_deadline(self) -> float:
-        return min([self._data_deadline()] + [d.watchdog_due_s() for d in self.drives])
+        return min([self._data_deadline()] + [d.watchdog_due_s(self.speed) for d in self.drives])
 
     def _deadlines(self, t: float) -> None:
         """Fire the data timeout and the drives' watchdogs that are due by t."""
         if t >= self._data_deadline() - 1e-12:
             self._reached(self.motion.advance(t))  # tags passed before the timeout are still reported
-            self.motion.stop(t)
+            if not self.quirks.exit_keeps_motion:
+                self.motion.stop(t)
             self._leave_node(f"data timeout, no packet for {self.data_timeout_s:g} s (fail path)")
         for i, d in enumerate(self.drives):
-            if t >= d.watchdog_due_s() - 1e-12:
+            if t >= d.watchdog_due_s(self.speed) - 1e-12:
                 d.trip_watchdog(self.servo_cfg.registers.enable)
                 self.events.append((t, f"servo watchdog: disc drive {i + 1} holds, no command for {d.watchdog_s:g} s"))
 
@@ -297,34 +321,17 @@ class EmulatedController:
         """The project flow around the Listen node: leave on a queued ScriptExit, loop back in once at rest."""
         if self.motion.exit_requested:
             self.motion.exit_requested = False
-            self.motion.queue.clear()  # at rest already; what was queued behind the exit goes with the node
-            self.motion.pvt_mode = False
+            if not self.quirks.exit_keeps_motion:  # what was queued behind the exit goes with the node
+                self.motion.queue.clear()
+                self.motion.pvt_mode = False
             self._leave_node("ScriptExit()")
         if self._reenter and self.motion.active is None and self.table.project_running and not self.table.estop:
             self._reenter = False
             self._enter_node(t)
 
     def _reached(self, tags: list[int]) -> None:
-        for n in tags:
-            self._posts.append(("TMSTA", f"01,{n:02d},true"))
-
-    def _fire_faults(self, t: float) -> None:
-        start = self.motion.moving_since
-        if start is None:
-            return
-        for i, f in enumerate(self.faults):
-            if i in self._fired or t < start + f.at_s:
-                continue
-            self._fired.add(i)
-            self.events.append((t, f"fault {f.kind}" + (f" joint {f.joint}" if f.joint else "")))
-            apply_fault(self, f)
-
-    def _stick(self, joint: int) -> None:
-        """Joint `joint` (1..8) stops following its command; its feedback stays live (it just stays put)."""
-        if joint <= 6:
-            self.arm.stick(joint - 1)
-        else:
-            self._wrist_stuck[joint - 6] = self._wrist_joints(raw=True)[joint - 6]
+        if not self.quirks.no_tag_push:  # with no-tag-push only TMSTA 01 queries tell
+            self._posts += [("TMSTA", f"01,{n:02d},true") for n in tags]
 
     # ----------------------------------------------------------------- state shown to clients
     def _wrist_joints(self, raw: bool = False) -> np.ndarray:
@@ -374,9 +381,11 @@ class EmulatedController:
                 self.motion.error_code = 0
                 self.set_listen(True)
 
-    def _stop_motion(self, why: str) -> None:
+    def _stop_motion(self, why: str, option: str = "") -> None:
+        """A StopAndClearBuffer: option "" (plain), "0", "1" or "2"; with the stop0-current-packet quirk
+        options 0 and 1 clear only the packet being executed."""
         with self._lock:
-            self.motion.stop(self._sim_t)
+            self.motion.stop(self._sim_t, current_only=self.quirks.stop0_current_packet and option in ("0", "1"))
             self.events.append((self.now(), why))
 
     def _after_script(self) -> None:

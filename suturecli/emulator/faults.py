@@ -62,5 +62,22 @@ def apply_fault(ctrl: Any, fault: Fault) -> None:
             d.fault = True
     elif fault.kind == "garble":  # listen-node replies with bad checksums
         ctrl.garble = True
-    elif fault.kind == STICK:
-        ctrl._stick(int(fault.joint))
+    elif fault.kind == STICK:  # joint J stops following its command; its feedback stays live (it stays put)
+        joint = int(fault.joint)
+        if joint <= 6:
+            ctrl.arm.stick(joint - 1)
+        else:
+            ctrl._wrist_stuck[joint - 6] = ctrl._wrist_joints(raw=True)[joint - 6]
+
+
+def fire_due_faults(ctrl: Any, t: float) -> None:
+    """Fire the controller's faults that are due at emulator time t (timed from its first motion), once each."""
+    start = ctrl.motion.moving_since
+    if start is None:
+        return
+    for i, f in enumerate(ctrl.faults):
+        if i in ctrl._fired or t < start + f.at_s:
+            continue
+        ctrl._fired.add(i)
+        ctrl.events.append((t, f"fault {f.kind}" + (f" joint {f.joint}" if f.joint else "")))
+        apply_fault(ctrl, f)

@@ -2,7 +2,8 @@
 
 The node greets nobody on connecting: its entry message goes out when the project flow enters the node,
 to the clients connected at that moment (the emulator posts it). Every packet received restarts the
-node's data timeout (the emulator keeps the clock).
+node's data timeout (the emulator keeps the clock; with the status-no-keepalive quirk only TMSCT does).
+With the slow-stop-reply:S quirk the reply to a script holding a stop goes out S wall-clock seconds late.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ..hardware.framing import (
     PacketParser,
     encode_packet,
 )
+from .motion_queue import Ptp, PvtBlock
 from .script_parser import parse_script
 
 NODE_MESSAGE = "Listen1"
@@ -53,7 +55,7 @@ class ListenNode:
                 if not chunk:
                     break
                 for item in parser.feed(chunk):
-                    self.emu.on_packet()
+                    self.emu.on_packet(item.header if isinstance(item, Packet) else "")
                     self._answer(writer, item)
                 await writer.drain()
         except (ConnectionError, OSError):
@@ -85,9 +87,10 @@ class ListenNode:
         emu._update()
         with emu._lock:
             parsed = parse_script(script, tm.pvt_dt_unit, tm.min_segment_s, emu.motion.pvt_open_after_queue())
+            stops = [p for p in parsed.priority if p.startswith("stop")]
             if not parsed.errors:
-                if "stop" in parsed.priority:
-                    emu._stop_motion("stop (priority)")
+                for stop in stops:
+                    emu._stop_motion(f"StopAndClearBuffer({stop[4:]}) (at once)", stop[4:])
                 if "exit" in parsed.priority:
                     emu.exit_node("ScriptExit(0)")
                 else:
@@ -97,7 +100,13 @@ class ListenNode:
             self.send(w, "TMSCT", f"{sid},ERROR;" + ";".join(str(n) for n in parsed.errors))
             return
         warn = (";" + ";".join(str(n) for n in parsed.warnings)) if parsed.warnings else ""
-        self.send(w, "TMSCT", f"{sid},OK{warn}")  # the reply precedes any tag this script reaches
+        late = emu.quirks.slow_stop_reply_s if stops else 0.0
+        if late > 0.0:
+            asyncio.get_running_loop().call_later(late, self.send, w, "TMSCT", f"{sid},OK{warn}")
+        else:
+            self.send(w, "TMSCT", f"{sid},OK{warn}")  # the reply precedes any tag this script reaches
+        if any(isinstance(c, Ptp) or (isinstance(c, PvtBlock) and len(c.dt)) for c in parsed.commands):
+            emu.took_motion()
         emu._update()  # start a motion now rather than at the next tick
         if parsed.commands:
             emu._after_script()

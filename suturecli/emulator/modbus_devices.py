@@ -105,6 +105,20 @@ def tm_device(unit: int, table: Callable[[], TmTable], on_coil: Callable[[int, b
     )
 
 
+def refuse_block_reads(sending: bool, pdu: Any) -> Any:
+    """pymodbus `trace_pdu` hook of the status-block-refused quirk: a request for more than one discrete input
+    is answered with exception 2 (illegal data address), as a controller that maps 7206 as a coil may."""
+    if not sending and pdu.function_code == FC_READ_DI and pdu.count > 1:
+        from pymodbus.constants import ExcCodes
+        from pymodbus.pdu import ExceptionResponse
+
+        async def refused(context: Any, device_id: int) -> Any:
+            return ExceptionResponse(FC_READ_DI, ExcCodes.ILLEGAL_ADDRESS)
+
+        pdu.datastore_update = refused  # this one request only
+    return pdu
+
+
 @dataclass
 class DiscDrive:
     """One emulated disc drive's registers: enable, target, fault, command watchdog (positions: the emulator).
@@ -127,11 +141,15 @@ class DiscDrive:
         """Whether the drive moves toward its target (enabled, no fault)."""
         return self.enabled and not self.fault
 
-    def watchdog_due_s(self) -> float:
-        """Emulator time at which the watchdog runs out (inf when off or not enabled)."""
+    def watchdog_due_s(self, speed: float = 1.0) -> float:
+        """Emulator time at which the watchdog runs out (inf when off or not enabled).
+
+        The watchdog counts wall-clock silence: on an emulator running `speed` x, that is speed x watchdog_s
+        of emulator time.
+        """
         if not self.enabled or self.watchdog_s <= 0.0:
             return float("inf")
-        return self.last_command_s + self.watchdog_s
+        return self.last_command_s + self.watchdog_s * speed
 
     def trip_watchdog(self, enable_register: int) -> None:
         """No command within the watchdog time: hold, as enable := 0 does, and say so in the status."""

@@ -7,14 +7,17 @@ beyond a joint's position or speed limit puts the robot in error instead of movi
 
 PVT may arrive in pieces: a block that opens PVT mode (`PVTEnter(0)` + points), blocks of points only,
 and one that closes it (`PVTExit()`). Points that arrive while the trajectory runs are appended to it, so
-the arm does not stop between packets. Stated assumptions (REFERENCE.md leaves them undocumented):
+the arm does not stop between packets (with `join_points` N > 1, the `packet-join:N` quirk, a packet of
+fewer than N points ends at rest and the next starts from there). Stated assumptions (docs/hardware-quirks.md):
 
 - **Queue run dry.** When the last queued point is reached while PVT mode is still open, the controller
   brings every joint to rest along its current direction at the stop deceleration, all joints together
   (T = max_j |v_j| / a_j, each joint decelerating at v_j / T), stays in PVT mode, and the next points
   start from where it stopped (at rest).
-- **Stops.** A priority stop, the stop coil, a listen-node exit, an error or E-stop decelerate the same
-  way (with `stop_decel=None`, the ideal arm, they stop at once, as before).
+- **Stops.** A stop (`StopAndClearBuffer()` in any form), the stop coil, a listen-node exit, an error or
+  E-stop decelerate the same way (with `stop_decel=None`, the ideal arm, they stop at once) and clear every
+  queued packet; `stop(t, current_only=True)` (the `stop0-current-packet` quirk) clears only the packet
+  being executed, and the packets after it run on from where the arm came to rest.
 """
 
 from __future__ import annotations
@@ -68,11 +71,6 @@ class ScriptExit:
 
 
 @dataclass
-class QueuedStop:
-    """StopAndClearBuffer() without the priority argument: clears the queue when reached."""
-
-
-@dataclass
 class _Active:
     """The motion being executed: a chain of Hermite segments, and tags reached on the way."""
 
@@ -82,6 +80,8 @@ class _Active:
     knots_v: np.ndarray  # (K+1, 6)
     open: bool = False  # a PVT chain that later points extend
     marks: list[tuple[float, int]] = field(default_factory=list)  # (time, tag) reached at that time
+    packet_ends: list[int] = field(default_factory=list)  # knot index ending each packet of the chain
+    joinable: bool = True  # False: its last packet was too short to join the next (packet-join quirk)
 
 
 def _hermite(t: float, a: _Active) -> tuple[np.ndarray, np.ndarray]:
@@ -123,6 +123,7 @@ class MotionQueue:
     upper: np.ndarray
     vmax: np.ndarray
     stop_decel: np.ndarray | None = None  # (6,) [rad/s^2]; None: stops act at once (the ideal arm)
+    join_points: int = 1  # a PVT packet of fewer points ends at rest (the packet-join:N quirk)
     v: np.ndarray = field(default_factory=lambda: np.zeros(6))
     queue: deque = field(default_factory=deque)
     active: _Active | None = None
@@ -133,6 +134,7 @@ class MotionQueue:
     exit_requested: bool = False
     started: list[tuple[float, str]] = field(default_factory=list)  # (time, "ptp" | "pvt") of each motion
     events: list[tuple[float, str]] = field(default_factory=list)  # queue run dry; drained by the emulator
+    cleared_tags: list[int] = field(default_factory=list)  # tags the last stop cleared before they were reached
     t: float = 0.0  # time of the last advance
 
     # ------------------------------------------------------------------ queries
@@ -162,12 +164,10 @@ class MotionQueue:
         for item in self.queue:
             if isinstance(item, PvtBlock):
                 is_open = (is_open or item.opens) and not item.closes
-            elif isinstance(item, QueuedStop):
-                is_open = False
         return is_open
 
     # ------------------------------------------------------------------ commands
-    def push(self, item: PvtBlock | Ptp | Tag | ScriptExit | QueuedStop) -> None:
+    def push(self, item: PvtBlock | Ptp | Tag | ScriptExit) -> None:
         """Queue a command (runs after everything queued before it; PVT points extend a running chain)."""
         if isinstance(item, Tag):
             self.tags = ([e for e in self.tags if e[0] != item.n] + [[item.n, False]])[-QUERYABLE_TAGS:]
@@ -189,7 +189,7 @@ class MotionQueue:
                 self.q, self.v = a.knots_q[-1].copy(), a.knots_v[-1].copy()
                 start = float(a.knots_t[-1])
                 self.active = None
-                if a.kind == "pvt" and a.open:
+                if a.kind == "pvt" and a.open and a.joinable:
                     self.events.append((start, "queue dry: last PVT point reached in PVT mode, decelerating"))
                 if self._decelerate(start):
                     continue
@@ -204,19 +204,23 @@ class MotionQueue:
             elif isinstance(item, ScriptExit):
                 self.exit_requested = True
                 return reached  # the node is left here: nothing queued behind the exit runs
-            elif isinstance(item, QueuedStop):
-                self.queue.clear()
-                self.pvt_mode = False
             elif isinstance(item, PvtBlock):
                 self._start_pvt(item, start)
             else:
                 self._start_ptp(item, start)
 
-    def stop(self, t: float) -> None:
-        """Stop (decelerating, or at once without stop_decel) and clear the buffer (StopAndClearBuffer)."""
+    def stop(self, t: float, current_only: bool = False) -> None:
+        """Stop (decelerating, or at once without stop_decel) and clear the buffer (StopAndClearBuffer).
+
+        current_only: clear only the packet being executed; later packets stay queued and run after the stop.
+        """
         self.advance(t)
+        later = self._later_packets() if current_only else []
+        self.cleared_tags = self._tags_in_flight(later)
         self.queue.clear()
-        self.pvt_mode = False
+        self.queue.extend(later)
+        if not later:
+            self.pvt_mode = False
         self.active = None
         self._decelerate(self.t)
 
@@ -234,6 +238,27 @@ class MotionQueue:
         self.v = np.zeros(6)
 
     # ------------------------------------------------------------------ internals
+    def _later_packets(self) -> list[object]:
+        """What follows the packet being executed: the running chain's later packets (with their tags), then the queue."""
+        a, out = self.active, []
+        if a is not None and a.kind == "pvt":
+            ends = [k for k in a.packet_ends if a.knots_t[k] > self.t]
+            for k0, k1 in zip(ends, ends[1:]):
+                sl = slice(k0 + 1, k1 + 1)
+                out.append(PvtBlock(a.knots_q[sl].copy(), a.knots_v[sl].copy(), np.diff(a.knots_t[k0:k1 + 1]),
+                                    opens=False, closes=False))
+                out += [Tag(n) for tm, n in a.marks if abs(tm - float(a.knots_t[k1])) < 1e-12]
+            if out and not a.open:
+                out.append(PvtBlock(np.zeros((0, 6)), np.zeros((0, 6)), np.zeros(0), opens=False, closes=True))
+        return out + list(self.queue)
+
+    def _tags_in_flight(self, kept: list[object]) -> list[int]:
+        """Tags a stop clears before they are reached: the running chain's and the queue's, less those kept."""
+        pending = [n for _, n in self.active.marks] if self.active is not None else []
+        pending += [item.n for item in self.queue if isinstance(item, Tag)]
+        keep = {item.n for item in kept if isinstance(item, Tag)}
+        return [n for n in pending if n not in keep]
+
     def _reach(self, n: int) -> None:
         for e in self.tags:
             if e[0] == n:
@@ -250,7 +275,7 @@ class MotionQueue:
     def _absorb(self) -> None:
         """Merge queued points and tags into a running open PVT chain (seamless streaming)."""
         a = self.active
-        while a is not None and a.kind == "pvt" and a.open and self.queue:
+        while a is not None and a.kind == "pvt" and a.open and a.joinable and self.queue:
             item = self.queue[0]
             if isinstance(item, Tag):
                 a.marks.append((float(a.knots_t[-1]), item.n))
@@ -260,6 +285,8 @@ class MotionQueue:
                 a.knots_t = np.concatenate([a.knots_t, a.knots_t[-1] + np.cumsum(item.dt)])
                 a.knots_q = np.vstack([a.knots_q, item.q])
                 a.knots_v = np.vstack([a.knots_v, item.v])
+                if len(item.dt):
+                    self._end_packet(a, len(item.dt))
                 if item.closes:
                     a.open = self.pvt_mode = False
             else:
@@ -274,12 +301,20 @@ class MotionQueue:
             knots_t = t0 + np.concatenate([[0.0], np.cumsum(item.dt)])
             # From rest: a chain starts after idling, a PTP or a stop, all of which end at rest.
             self.active = _Active("pvt", knots_t, np.vstack([self.q, item.q]), np.vstack([np.zeros(6), item.v]))
+            self._end_packet(self.active, len(item.dt))
             self._began(t0, "pvt")
         if item.closes:
             self.pvt_mode = False
         elif self.active is not None:
             self.active.open = True
             self._absorb()
+
+    def _end_packet(self, a: _Active, points: int) -> None:
+        """A packet's points are in the chain: remember where it ends; a short one ends at rest (packet-join)."""
+        a.packet_ends.append(len(a.knots_t) - 1)
+        if points < self.join_points:
+            a.knots_v[-1] = 0.0
+            a.joinable = False
 
     def _start_ptp(self, item: Ptp, t0: float) -> None:
         if self._inside(item.q[None, :]):

@@ -1,6 +1,9 @@
 """The emulated controller's TMscript parser: one TMSCT script into motion-queue commands, with CPERR lines.
 
-Joint values cross this edge in deg and deg/s (docs/hardware.md); the queue works in rad.
+Joint values cross this edge in deg and deg/s (docs/hardware.md); the queue works in rad. Every form of
+`StopAndClearBuffer` acts at once: the plain `StopAndClearBuffer()` is what the vendor's driver sends to
+abort a running PVT trajectory, and options 0, 1, 2 (ClearCurrentPacket, ClearAndExitCurrent,
+ClearAllPacket) are priority forms (docs/hardware-quirks.md).
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .motion_queue import Ptp, PvtBlock, QueuedStop, ScriptExit, Tag
+from .motion_queue import Ptp, PvtBlock, ScriptExit, Tag
 
 _CALL = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)\)\s*;?\s*$")
 _NOOPS = {"ChangeBase", "ChangeTCP", "ChangeLoad", "Pause", "Resume"}
@@ -20,7 +23,7 @@ class ParsedScript(NamedTuple):
     """Commands of one TMSCT script, the lines (1-based) in error, the lines with warnings."""
 
     commands: list[object]
-    priority: list[str]  # "stop" / "exit": priority forms that act at once
+    priority: list[str]  # "stop" (plain), "stop0" / "stop1" / "stop2" (with the option), "exit": act at once
     errors: list[int]
     warnings: list[int]
     pvt_open: bool = False  # PVT mode still open after this script (a streamed trajectory continues)
@@ -126,21 +129,25 @@ class _Parser:
         self.out.commands.append(Ptp(np.radians(np.array(vals[:6])), vals[6] / 100.0, vals[7] / 1000.0))
         return True
 
-    def _now_or_queued(self, args: list[str], priority: str, queued: QueuedStop | ScriptExit) -> bool:
-        """`F(0)` acts at once (a priority command); `F()` is queued behind the motion already sent."""
-        if args == ["0"]:
-            self.out.priority.append(priority)
-        elif args in ([], [""]) and not self.pvt_open:
-            self.out.commands.append(queued)
+    def _StopAndClearBuffer(self, no: int, args: list[str]) -> bool:
+        """Acts at once in every form: `()` and the options 0, 1, 2."""
+        if args in ([], [""]):
+            self.out.priority.append("stop")
+        elif len(args) == 1 and args[0] in ("0", "1", "2"):
+            self.out.priority.append("stop" + args[0])
         else:
             return False
         return True
 
-    def _StopAndClearBuffer(self, no: int, args: list[str]) -> bool:
-        return self._now_or_queued(args, "stop", QueuedStop())
-
     def _ScriptExit(self, no: int, args: list[str]) -> bool:
-        return self._now_or_queued(args, "exit", ScriptExit())
+        """`ScriptExit(0)` acts at once (a priority command); `ScriptExit()` is queued behind the motion sent."""
+        if args == ["0"]:
+            self.out.priority.append("exit")
+        elif args in ([], [""]) and not self.pvt_open:
+            self.out.commands.append(ScriptExit())
+        else:
+            return False
+        return True
 
 
 _IN_PVT = {"PVTPoint", "PVTExit", "QueueTag", "StopAndClearBuffer", "ScriptExit"}

@@ -25,12 +25,13 @@ from ..errors import HardwareError, SutureError, TaskError
 from ..hardware.modbus_link import quiet_pymodbus
 from .controller import ARM_MODES, EmulatedController
 from .faults import FAULT_KINDS, Fault, parse_fault
-from .modbus_devices import servo_devices, tm_device
+from .modbus_devices import refuse_block_reads, servo_devices, tm_device
+from .quirks import QUIRKS, Quirks, parse_quirks
 
 if TYPE_CHECKING:
     from typing_extensions import Self
 
-__all__ = ["ARM_MODES", "FAULT_KINDS", "Emulator", "Fault", "parse_fault"]
+__all__ = ["ARM_MODES", "FAULT_KINDS", "QUIRKS", "Emulator", "Fault", "Quirks", "parse_fault", "parse_quirks"]
 
 TICK_S = 0.002  # wall-clock period of the state update and the record
 
@@ -42,12 +43,13 @@ class Emulator(EmulatedController):
         robot: a loaded Robot, or a bundled robot name / robot YAML path.
         host: address to listen on (tests: always 127.0.0.1).
         tm_port, modbus_port, servo_port: ports; 0 picks a free one (read the attribute after start()).
-        speed: emulated seconds per wall-clock second.
+        speed: emulated seconds per wall-clock second (the timeouts on link silence stay in wall-clock time).
         record: CSV file of the joints the arm reached, t_s,q1..q8 [s, rad].
         faults: Fault(kind, at_s[, joint]) or "kind@seconds" / "stick:J@seconds", timed from the first motion.
         arm: "servo" (joints and discs through their position loops) or "ideal" (exactly as commanded).
-        listen_data_timeout_s: the listen node's data timeout [s], 0 = off; None: the robot file's
-            `tm.listen_data_timeout_s`.
+        listen_data_timeout_s: the listen node's data timeout [s of wall-clock silence], 0 = off; None: the
+            robot file's `tm.listen_data_timeout_s`.
+        quirks: a Quirks, or `--quirk` texts such as ["no-tag-push", "slow-stop-reply:0.2"] (quirks.py).
     """
 
     def __init__(
@@ -62,8 +64,10 @@ class Emulator(EmulatedController):
         faults: tuple[Fault | str, ...] | list[Fault | str] = (),
         arm: str = "servo",
         listen_data_timeout_s: float | None = None,
+        quirks: Quirks | list[str] | tuple[str, ...] = Quirks(),
     ) -> None:
-        super().__init__(robot, speed, faults, arm, listen_data_timeout_s)
+        quirks = quirks if isinstance(quirks, Quirks) else parse_quirks(list(quirks))
+        super().__init__(robot, speed, faults, arm, listen_data_timeout_s, quirks)
         self.host, self.tm_port, self.modbus_port, self.servo_port = host, tm_port, modbus_port, servo_port
         self.record_path = Path(record) if record is not None else None
         self._ready = threading.Event()
@@ -147,14 +151,15 @@ class Emulator(EmulatedController):
                             f"another port, or 0 for any free one") from None
         self._servers.append(srv)
         self.tm_port = srv.sockets[0].getsockname()[1]
-        for attr, option, device in (
+        refuse = refuse_block_reads if self.quirks.status_block_refused else None
+        for attr, option, device, trace in (
             ("modbus_port", "--modbus-port", tm_device(self.robot.config.tm.modbus_unit, self._shown_table,
-                                                       self._on_coil)),
+                                                       self._on_coil), refuse),
             ("servo_port", "--servo-port", servo_devices(self.servo_cfg, self.drives, self._shown_counts,
-                                                         self._drive_clock)),
+                                                         self._drive_clock), None),
         ):
             port = getattr(self, attr)
-            mb = ModbusTcpServer(device, address=(self.host, port))
+            mb = ModbusTcpServer(device, address=(self.host, port), trace_pdu=trace)
             try:
                 await mb.serve_forever(background=True)  # pymodbus raises RuntimeError when it cannot listen
             except RuntimeError:

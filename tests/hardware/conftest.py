@@ -45,21 +45,13 @@ def closed_port() -> int:
 
 @pytest.fixture(scope="session")
 def fast_task_path(tmp_path_factory, default_task_path):
-    """The default task for a FAST x emulator: run.lookahead_s and the robot file's servo.watchdog_s scaled by FAST."""
+    """The default task for a FAST x emulator: run.lookahead_s scaled by FAST (the emulator's timeouts on link
+    silence are wall-clock time, so the robot file stays as it is)."""
     import yaml
     from emulator_helpers import FAST
 
-    from suturecli.spec.resources import resolve_robot_file
-
     folder = tmp_path_factory.mktemp("fast")
-    # the drives' watchdog, written by `suture run` from the robot file, also counts emulator time
-    robot_file = resolve_robot_file("tm5-700-lnd")
-    robot = yaml.safe_load(robot_file.read_text())
-    robot["urdf"] = str((robot_file.parent / robot["urdf"]).resolve())
-    robot["servo"]["watchdog_s"] = round(robot["servo"]["watchdog_s"] * FAST, 3)
-    (folder / "robot-fast.yaml").write_text(yaml.safe_dump(robot))
     data = yaml.safe_load(default_task_path.read_text())
-    data["robot"] = str(folder / "robot-fast.yaml")
     data.setdefault("run", {})["lookahead_s"] = 0.3 * FAST
     path = folder / "single-stitch.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -34,15 +34,15 @@ def wait_tag(client: TmListenClient, n: int, timeout: float = 8.0) -> None:
         client.poll(0.02)
 
 
-# Tests that run a whole sequence do it on an emulator running FAST x real time. Everything the emulator
-# times (motion, data timeout, drive watchdog) runs FAST x, while the client's own loop runs in wall time:
-# the task's look-ahead and the emulator's data timeout are scaled by FAST so both keep their wall-time
-# meaning (0.3 s of queued motion, 0.1 s of silence), as at speed 1.
+# Tests that run a whole sequence do it on an emulator running FAST x real time. The motion runs FAST x,
+# while the client's own loop runs in wall time: the task's look-ahead is scaled by FAST so it keeps its
+# wall-time meaning (0.3 s of queued motion), as at speed 1. The emulator's timeouts on link silence (the
+# listen node's data timeout, the drives' watchdog) are wall-clock time at any speed.
 FAST = 2.0
 
 
 def fast_emulator(robot, **kw):
-    """An Emulator at FAST x with the robot file's data timeout in wall time (not started)."""
+    """An Emulator at FAST x with the robot file's data timeout (wall-clock time; not started)."""
     from suturecli.emulator.server import Emulator
 
-    return Emulator(robot, speed=FAST, listen_data_timeout_s=robot.config.tm.listen_data_timeout_s * FAST, **kw)
+    return Emulator(robot, speed=FAST, **kw)

@@ -227,11 +227,22 @@ def test_priority_stop_halts_at_once_with_the_ideal_arm(ideal):
     assert listen.query_tag(5) == "false"
 
 
-def test_queued_stop_waits_for_the_motion(emulator, listen, state):
-    """StopAndClearBuffer() without (0) waits in the queue: the motion before it completes, the tag after is cleared."""
-    q = np.radians([3, 0, 0, 0, 0, 0])
-    listen.send_script([ptp_joint_line(q, 1.0), "StopAndClearBuffer()", queue_tag_line(6)])
-    assert _settled_at(state, q)
+def test_plain_stop_aborts_a_running_pvt_trajectory(ideal):
+    """StopAndClearBuffer() (the form the vendor's driver cancels a trajectory with) acts at once: the PVT motion
+    sent before it stops short of its end and its end tag is never reached."""
+    _, listen, state = ideal
+    t = np.arange(1, 21) * 0.05  # J1 at 6 deg/s for 1 s, then at rest
+    q = np.zeros((20, 6))
+    q[:, 0] = np.radians(6.0) * t
+    qd = np.zeros((20, 6))
+    qd[:-1, 0] = np.radians(6.0)
+    listen.send_script([*pvt_lines(q, qd, np.full(20, 0.05)), queue_tag_line(6)])
+    time.sleep(0.3)
+    listen.send_script(["StopAndClearBuffer()"])
+    q_stop = state.read_joints_rad()
+    time.sleep(0.3)
+    assert np.array_equal(state.read_joints_rad(), q_stop)
+    assert 0.0 < q_stop[0] < np.radians(6.0) * 0.8
     assert listen.query_tag(6) == "false"
 
 
