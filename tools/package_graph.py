@@ -25,7 +25,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("planning",),
     ("analysis",),
     ("sim", "hardware"),
-    ("emulator", "calibration"),
+    ("emulator", "calibration", "commissioning"),
     ("figures",),
     ("reports",),
     ("workflows",),

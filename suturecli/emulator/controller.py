@@ -10,7 +10,8 @@ The emulated project loops every exit of its Listen node back into it: after `Sc
 `ScriptExit(0)` or a data timeout the node is entered again once the arm is at rest, and the entry message
 goes to the clients connected then. The timeouts on link silence (the node's data timeout, the drives'
 command watchdog) count wall-clock time whatever `speed` is: they watch the network, not the motion.
-`quirks` switches the points the TM documentation leaves open (quirks.py).
+`quirks` switches the points the TM documentation leaves open (quirks.py); the node's own state is in
+node_flow.py.
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ from ..errors import TaskError
 from ..hardware.tm_state import COIL_PLAY_PAUSE, COIL_STOP
 from .arm import ServoLoop, brake_reference, profile_reference, rate_limited_reference
 from .faults import Fault, fire_due_faults, parse_fault
-from .listen_node import NODE_MESSAGE, ListenNode
+from .listen_node import ListenNode
 from .modbus_devices import DiscDrive, TmTable
 from .motion_queue import MotionQueue
+from .node_flow import NodeFlow
 from .quirks import Quirks
 
 ARM_MODES = ("ideal", "servo")
@@ -39,7 +41,7 @@ ARM_SETTLE_RAD = 1e-7  # below float32 deg resolution on Modbus (1e-7 relative a
 DISC_SETTLE_COUNTS = 0.01
 
 
-class EmulatedController:
+class EmulatedController(NodeFlow):
     """The emulated TM5-700 controller and disc drives: motion queue, joint dynamics, listen-node state,
     faults and the state tables; no sockets (`server.Emulator` serves it on the three protocols).
 
@@ -121,6 +123,7 @@ class EmulatedController:
         rest = (np.zeros(6), np.zeros(6))
         self._cmd = (rest, rest)  # commands (q, v) of the last two cycles: the joints act one cycle late
         self._last_packet_s: float | None = None  # arms the data timeout (None: no packet since entry)
+        self._updated_at = 0.0  # emulator time of the last state update (to tell the emulator's own stalls)
         self._reenter = False  # the node was left and the project flow loops back into it
         self._posts: list[tuple[str, str]] = []
         self._pose_key = b""
@@ -159,79 +162,18 @@ class EmulatedController:
         with self._lock:
             return self.motion.pvt_ahead_s(self._sim_t)
 
-    def set_listen(self, listening: bool) -> None:
-        """Put the robot's project in (True) or out of (False) its listen node."""
-        with self._lock:
-            self._reenter = False
-            if listening and not self.listen_mode:
-                self._enter_node(self._sim_t)
-            elif not listening:
-                self.listen_mode = False
-        self._flush_posts()
-
     def inject_error(self, code: int) -> None:
         """Put the controller in error with `code` (7201 set, 7320 = code, motion stopped), as a fault would."""
         with self._lock:
             self.motion.fault(int(code))
             self.events.append((self.now(), f"error 0x{int(code):X}"))
 
-    # ----------------------------------------------------------------- listen node hooks
-    def on_packet(self, header: str) -> None:
-        """A packet (`header`: TMSCT, TMSTA, or "" for a bad one) arrived at the listen node: the data timeout
-        starts over (with the status-no-keepalive quirk, only for TMSCT)."""
-        self._update()
-        with self._lock:
-            if self.listen_mode and (header == "TMSCT" or not self.quirks.status_no_keepalive):
-                self._last_packet_s = self.now()
-
-    def exit_node(self, why: str) -> None:
-        """Leave the listen node by its fail path now (ScriptExit(0)): stop, then the flow loops back."""
-        with self._lock:
-            if not self.quirks.exit_keeps_motion:
-                self.motion.stop(self._sim_t)
-            self._leave_node(why)
-
-    def took_motion(self) -> None:
-        """A script queued motion: with the stale-tags quirk, the tags the last stop cleared are reported done."""
-        with self._lock:
-            stale, self.motion.cleared_tags = self.motion.cleared_tags, []
-            if self.quirks.stale_tags and stale:
-                for n in stale:
-                    self.motion._reach(n)
-                self._reached(stale)
-                self.events.append((self._sim_t, f"stale tags reported done: {stale}"))
-        self._flush_posts()
-
-    def _leave_node(self, why: str) -> None:
-        self.listen_mode = False
-        self._reenter = True
-        self._last_packet_s = None
-        self.events.append((self._sim_t, f"listen node left: {why}"))
-
-    def _enter_node(self, t: float) -> None:
-        self.listen_mode = True
-        self._last_packet_s = None
-        self.events.append((t, "listen node entered"))
-        self._posts.append(("TMSCT", f"0,{NODE_MESSAGE}"))
-
-    def _flush_posts(self) -> None:
-        """Send queued pushes (entry message, tags) to the clients, on the server thread."""
-        with self._lock:
-            posts, self._posts = self._posts, []
-        if not posts or self._loop is None:
-            return
-        if threading.current_thread() is self._thread:
-            for header, data in posts:
-                self._node.broadcast(header, data)
-        else:
-            for header, data in posts:
-                self._loop.call_soon_threadsafe(self._node.broadcast, header, data)
-
     # ----------------------------------------------------------------- simulation
     def _update(self) -> None:
         """Advance controller, arm and drives to now, fire due faults, push what the clients must hear."""
         with self._lock:
             t = self.now()
+            self._forgive_stall(t)
             if self.arm_mode == "servo":
                 n = int((t - self._sim_t) / self.cycle_s + 1e-9)
                 for _ in range(n):
@@ -293,15 +235,6 @@ class EmulatedController:
         stuck = self.arm.stuck_at
         return np.where(np.isnan(stuck), q, stuck)
 
-    def _data_deadline(self) -> float:
-        """Emulator time the listen node's data timeout runs out (inf: off, or no packet since entering).
-
-        The timeout is wall-clock silence: data_timeout_s of wall time is speed x as much emulator time.
-        """
-        if not self.listen_mode or self._last_packet_s is None or self.data_timeout_s <= 0.0:
-            return math.inf
-        return self._last_packet_s + self.data_timeout_s * self.speed
-
     def _next_deadline(self) -> float:
         return min([self._data_deadline()] + [d.watchdog_due_s(self.speed) for d in self.drives])
 
@@ -316,22 +249,6 @@ class EmulatedController:
             if t >= d.watchdog_due_s(self.speed) - 1e-12:
                 d.trip_watchdog(self.servo_cfg.registers.enable)
                 self.events.append((t, f"servo watchdog: disc drive {i + 1} holds, no command for {d.watchdog_s:g} s"))
-
-    def _flow(self, t: float) -> None:
-        """The project flow around the Listen node: leave on a queued ScriptExit, loop back in once at rest."""
-        if self.motion.exit_requested:
-            self.motion.exit_requested = False
-            if not self.quirks.exit_keeps_motion:  # what was queued behind the exit goes with the node
-                self.motion.queue.clear()
-                self.motion.pvt_mode = False
-            self._leave_node("ScriptExit()")
-        if self._reenter and self.motion.active is None and self.table.project_running and not self.table.estop:
-            self._reenter = False
-            self._enter_node(t)
-
-    def _reached(self, tags: list[int]) -> None:
-        if not self.quirks.no_tag_push:  # with no-tag-push only TMSTA 01 queries tell
-            self._posts += [("TMSTA", f"01,{n:02d},true") for n in tags]
 
     # ----------------------------------------------------------------- state shown to clients
     def _wrist_joints(self, raw: bool = False) -> np.ndarray:

@@ -96,6 +96,16 @@ class ModbusLink:
         rr = self._call("read discrete inputs", address, unit, self._client.read_discrete_inputs, count=count)
         return [bool(b) for b in rr.bits[:count]]
 
+    def accepts_discrete_read(self, address: int, count: int, unit: int) -> bool:
+        """Whether the device answers function 02 for `count` inputs from `address` (False: a Modbus exception
+        reply, e.g. 2 for a block that spans an address it maps otherwise); a dead link raises HardwareError."""
+        try:
+            rr = self._client.read_discrete_inputs(address, device_id=unit, count=count)
+        except LINK_ERRORS as exc:
+            raise HardwareError(f"{self.what} {self.endpoint}: read discrete inputs at register {address} "
+                                f"(unit {unit}) failed ({_brief(exc)})") from None
+        return not rr.isError()
+
     def write_registers(self, address: int, values: Sequence[int], unit: int) -> None:
         """Function 16: write consecutive holding registers."""
         self._call("write registers", address, unit, self._client.write_registers, values=list(values))

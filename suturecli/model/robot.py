@@ -35,6 +35,26 @@ class ToolSection(_Section):
     jaw_tip_offset_m: Vec3 | None = None
 
 
+class CommissionedSection(_Section):
+    """What `suture commission` measured on this controller (its commission.json keys) and when.
+
+    null: not measurable there (e.g. no data timeout within 3 s). See docs/hardware-quirks.md.
+    """
+
+    date: str = Field(pattern=r"^\d{4}-\d{2}-\d{2}", description="when it was measured (ISO 8601, UTC)")
+    tmsta_keeps_node_alive: bool | None = Field(description="TMSTA packets count as data for the data timeout")
+    data_timeout_s: Real | None = Field(ge=0.0, description="measured Listen-node data timeout [s]")
+    node_exit_stops_motion: bool | None = Field(description="leaving the listen node stops queued motion")
+    node_exit_stop_s: Real | None = Field(ge=0.0, description="last packet to the arm at rest when silent [s]")
+    stop_clear_all_option: int | None = Field(ge=0, le=2, description="StopAndClearBuffer option clearing all")
+    stop_reply_s: Real | None = Field(ge=0.0, description="reply time of a stop [s]")
+    tag_push: bool = Field(description="reached queue tags are pushed unasked")
+    stale_tags_after_stop: bool = Field(description="a stopped motion's tags are reported done later")
+    min_points_per_packet: int | None = Field(ge=1, description="fewest PVT points per packet joined without rest")
+    status_block_read: bool = Field(description="one Modbus read of discrete inputs 7201..7208 is accepted")
+    ok: bool = Field(description="the dead-man stop works on this controller")
+
+
 class TmSection(_Section):
     """The TM5-700's TMflow listen node and Modbus state server (REFERENCE.md section 3)."""
 
@@ -51,6 +71,8 @@ class TmSection(_Section):
         description="data timeout set in the TMflow Listen node [s]: that long without a packet, the node leaves "
         "by its fail path and queued motion stops; 0 = off (then a dead control PC does not stop the arm)",
     )
+    commissioned: CommissionedSection | None = Field(
+        default=None, description="written by `suture commission --write`; null: not commissioned")
 
 
 class ServoRegisters(_Section):
