@@ -9,6 +9,7 @@ import typer
 from . import __version__
 from .commands import batch as batch_cmd
 from .commands import calibrate as calibrate_cmd
+from .commands import commission as commission_cmd
 from .commands import emulate as emulate_cmd
 from .commands import plan as plan_cmd
 from .commands import ports as ports_cmd
@@ -46,7 +47,7 @@ def main(
 for name, func in (("plan", plan_cmd.plan), ("sim", sim_cmd.sim), ("run", run_cmd.run), ("check", task_tools.check),
                    ("tasks", task_tools.tasks), ("init", task_tools.init), ("schema", task_tools.schema),
                    ("emulate", emulate_cmd.emulate), ("batch", batch_cmd.batch),
-                   ("ports", ports_cmd.ports)):
+                   ("ports", ports_cmd.ports), ("commission", commission_cmd.commission)):
     app.command(name, cls=SutureCommand)(func)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 

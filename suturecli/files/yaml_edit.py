@@ -148,3 +148,41 @@ def write_validated(path: Path, text: str, validate: Callable[[Path], object]) -
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def set_block(text: str, source: str, key_path: Sequence[str], mapping: dict) -> str:
+    """Text with key_path (e.g. ("tm", "commissioned")) set to a block mapping of plain values, replacing the
+    key's old value (and the lines it spans) or adding it as the last entry of its parent; a missing
+    top-level parent is added at the end of the file. Every other byte is kept."""
+    parse_mapping(text, source, "YAML")
+    root = yaml.compose(text, Loader=yaml.SafeLoader)
+    *parents, key = key_path
+    node, indent = root, 0
+    for depth, name in enumerate(parents):
+        found = _find(node, name)
+        if found is None:
+            if depth > 0:
+                raise TaskError(f"{source}: {'.'.join(key_path)}: section '{name}' is missing; add it by hand")
+            sep = "" if text.endswith("\n") else "\n"
+            return text + sep + f"{name}:\n" + _block(key, mapping, 2)
+        if not isinstance(found[1], yaml.MappingNode) or found[1].flow_style or not found[1].value:
+            raise TaskError(f"{source}: {'.'.join(key_path)}: '{name}' is not a block mapping; edit it by hand")
+        node = found[1]
+        indent = node.value[0][0].start_mark.column
+    lines = text.splitlines(keepends=True)
+    found = _find(node, key)
+    if found is not None:  # replace the key's lines (from its own line to the end of its value)
+        first, end = found[0].start_mark.line, found[1].end_mark
+        last = end.line if end.column > 0 else end.line - 1
+        return "".join(lines[:first]) + _block(key, mapping, indent) + "".join(lines[last + 1:])
+    end = node.value[-1][1].end_mark
+    at = end.line if end.column == 0 else end.line + 1
+    if 0 < at <= len(lines) and not lines[at - 1].endswith("\n"):
+        lines[at - 1] += "\n"
+    return "".join(lines[:at]) + _block(key, mapping, indent) + "".join(lines[at:])
+
+
+def _block(key: str, mapping: dict, indent: int) -> str:
+    body = yaml.safe_dump(mapping, sort_keys=False, default_flow_style=False)
+    pad = " " * (indent + 2)
+    return " " * indent + f"{key}:\n" + "".join(pad + line + "\n" for line in body.splitlines())
