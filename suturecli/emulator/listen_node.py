@@ -90,7 +90,7 @@ class ListenNode:
             stops = [p for p in parsed.priority if p.startswith("stop")]
             if not parsed.errors:
                 for stop in stops:
-                    emu._stop_motion(f"StopAndClearBuffer({stop[4:]}) (at once)", stop[4:])
+                    emu._stop_motion(f"stop (StopAndClearBuffer({stop[4:]}), at once)", stop[4:])
                 if "exit" in parsed.priority:
                     emu.exit_node("ScriptExit(0)")
                 else:

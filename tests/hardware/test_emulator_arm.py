@@ -158,7 +158,7 @@ def test_servo_arm_stops_within_its_deceleration_distance(robot, tmp_path, how):
         time.sleep(0.4)
         client.close()
     data = np.loadtxt(rec, delimiter=",", skiprows=1)
-    t_stop = next(tt for tt, e in emu.events if e.startswith("StopAndClearBuffer(") or e == "stop coil")
+    t_stop = next(tt for tt, e in emu.events if e.startswith("stop"))
     resp = robot.config.response
     T = v / resp.arm.stop_decel_rad_s2[0]
     travel = data[-1, 1] - np.interp(t_stop, data[:, 0], data[:, 1])
