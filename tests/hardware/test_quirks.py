@@ -138,6 +138,13 @@ def test_bad_quirk_or_speed_on_the_command_line_is_one_line_exit_2():
         assert args[0] in p.stderr
 
 
+def test_emulate_help_says_the_timeouts_stay_in_wall_clock_time():
+    p = subprocess.run([sys.executable, "-m", "suturecli", "emulate", "--help"], capture_output=True, text=True,
+                       timeout=60, env={**__import__("os").environ, "COLUMNS": "200"})
+    text = " ".join(p.stdout.split())
+    assert p.returncode == 0 and "wall-clock time" in text and "0.25..10" in text and "--quirk" in text
+
+
 def test_quirks_combine():
     q = parse_quirks(["no-tag-push", "packet-join:6", "data-timeout:0.3", "slow-stop-reply:0.2"])
     assert (q.no_tag_push, q.packet_join_points, q.data_timeout_s, q.slow_stop_reply_s) == (True, 6, 0.3, 0.2)
