@@ -29,8 +29,8 @@ def data_timeout(probe: Probe) -> float | None:
     flow loops into it again); None if it does not leave within TIMEOUT_WAIT_S (timeout off or longer)."""
     probe.in_node()
     entries = probe.listen.node_entries
+    t_sent = time.monotonic()  # before the packet leaves: the timeout is never under-reported
     sid = probe.script([queue_tag_line(KEEPALIVE_TAG)])
-    t_sent = time.monotonic()
     deadline = t_sent + TIMEOUT_WAIT_S
     while probe.listen.node_entries == entries:
         if time.monotonic() > deadline:

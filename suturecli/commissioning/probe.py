@@ -161,9 +161,11 @@ class Probe:
         return out
 
     def send_all(self, scripts: list[list[str]]) -> float:
-        """Send the scripts back to back; raise if one is rejected. Returns the time the last one was sent."""
-        sids = [self.script(s) for s in scripts]
+        """Send the scripts back to back; raise if one is rejected. Returns the time the last one went out
+        (taken just before it is sent, so intervals from it are never under-reported)."""
+        sids = [self.script(s) for s in scripts[:-1]]
         t_last = time.monotonic()
+        sids.append(self.script(scripts[-1]))
         deadline = t_last + 2.0
         pending = list(sids)
         while pending:
