@@ -108,11 +108,11 @@ def stop_probe(probe: Probe) -> tuple[int | None, float | None]:
         t_sent = probe.send_all(probe.roll_packets([10, 10], probe.new_tag()))
         probe.watch(t_sent + 0.3)
         q_stop = probe.sample().q6
-        sid = probe.script([f"StopAndClearBuffer({option})"])
         t_stop = time.monotonic()
+        sid = probe.script([f"StopAndClearBuffer({option})"])
         answer, t_answer = None, t_stop
         while answer is None or time.monotonic() < t_stop + 1.2:
-            probe.watch(time.monotonic() + 0.01)
+            probe.watch(time.monotonic() + 0.005)
             if answer is None:
                 answer, t_answer = probe.reply(sid), time.monotonic()
                 if answer is None and t_answer > t_stop + 5.0:
