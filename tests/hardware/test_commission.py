@@ -127,3 +127,16 @@ def test_declined_prompt_moves_nothing(robot, tmp_path):
         assert emu.motion.moving_since is None
     assert p.returncode == 3 and "out of any body" in p.stdout + p.stderr
     assert not (tmp_path / "commission.json").exists()
+
+
+@pytest.mark.realtime
+def test_a_listen_node_without_data_timeout_is_not_ok(robot, tmp_path):
+    """Data Timeout off in TMflow: no timeout within 3 s, so nothing stops a dead PC's queued motion: ok false,
+    exit 1, and what cannot be measured without a timeout is null."""
+    with Emulator(robot, listen_data_timeout_s=0.0) as emu:
+        p = commission(emu, tmp_path)
+    found = json.loads((tmp_path / "commission.json").read_text())
+    assert p.returncode == 1 and found["ok"] is False
+    assert [found[k] for k in ("tmsta_keeps_node_alive", "data_timeout_s", "node_exit_stops_motion",
+                               "node_exit_stop_s")] == [None] * 4
+    assert found["stop_clear_all_option"] == 0 and found["tag_push"] is True
