@@ -43,7 +43,7 @@ def check_defaults(found: dict, timeout_s: float = 0.1) -> None:
 def test_default_controller_is_commissioned_ok_and_written_into_a_robot_copy(robot, tmp_path):
     with Emulator(robot) as emu:
         p = commission(emu, tmp_path / "c", "--write", str(tmp_path / "copy" / "robot.yaml"))
-    assert p.returncode == 0, p.stderr
+    assert p.returncode == 0, p.stderr + p.stdout
     found = json.loads((tmp_path / "c" / "commission.json").read_text())
     assert list(found) == KEYS and found["ok"] is True
     check_defaults(found)
@@ -86,6 +86,7 @@ QUIRKS = {
 def test_each_quirk_is_found(robot, tmp_path, quirk):
     with Emulator(robot, quirks=[quirk]) as emu:
         p = commission(emu, tmp_path)
+    assert (tmp_path / "commission.json").exists(), p.stderr
     found = json.loads((tmp_path / "commission.json").read_text())
     assert list(found) == KEYS
     expected = QUIRKS[quirk]
