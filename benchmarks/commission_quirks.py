@@ -30,7 +30,7 @@ def commission(quirks: list[str], out: Path) -> tuple[int, float, dict]:
         t0 = time.monotonic()
         p = subprocess.run([sys.executable, "-m", "suturecli", "commission", "--robot", "127.0.0.1", "--tm-port",
                             str(emu.tm_port), "--modbus-port", str(emu.modbus_port), "--servo",
-                            f"127.0.0.1:{emu.servo_port}", "--yes", "--out", str(out)], capture_output=True, text=True)
+                            f"127.0.0.1:{emu.servo_port}", "--yes", "--out", str(out)], check=False, capture_output=True, text=True)
         wall = time.monotonic() - t0
     found = json.loads((out / "commission.json").read_text()) if (out / "commission.json").exists() else {}
     return p.returncode, wall, found

@@ -157,7 +157,7 @@ def node_exit(probe: Probe, timeout_s: float | None) -> tuple[bool | None, float
     if timeout_s is None:
         return None, None
     probe.in_node()
-    n = int(round((timeout_s + 1.2) / SEGMENT_S))
+    n = round((timeout_s + 1.2) / SEGMENT_S)
     duration = n * SEGMENT_S
     t_sent = probe.send_all(probe.roll_packets([n], probe.new_tag()))
     samples = probe.watch(t_sent + duration + 1.0, keep_alive=False, stop_at_rest=True)

@@ -62,7 +62,7 @@ class EmulatedController(NodeFlow):
         faults: tuple[Fault | str, ...] | list[Fault | str] = (),
         arm: str = "servo",
         listen_data_timeout_s: float | None = None,
-        quirks: Quirks = Quirks(),
+        quirks: Quirks | None = None,
     ) -> None:
         from ..hardware.servo import CountScale, Coupling
         from ..model.kinematics import Kinematics
@@ -77,6 +77,7 @@ class EmulatedController(NodeFlow):
         if arm not in ARM_MODES:
             raise TaskError(f"--arm: {arm!r} must be one of {', '.join(ARM_MODES)}")
         timeout = cfg.tm.listen_data_timeout_s if listen_data_timeout_s is None else float(listen_data_timeout_s)
+        quirks = quirks if quirks is not None else Quirks()
         timeout = timeout if quirks.data_timeout_s is None else quirks.data_timeout_s
         if not (math.isfinite(timeout) and timeout >= 0.0):
             raise TaskError(f"listen_data_timeout_s: {timeout} must be >= 0 s (0 = off)")

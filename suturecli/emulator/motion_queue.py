@@ -22,6 +22,7 @@ fewer than N points ends at rest and the next starts from there). Stated assumpt
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -243,7 +244,7 @@ class MotionQueue:
         a, out = self.active, []
         if a is not None and a.kind == "pvt":
             ends = [k for k in a.packet_ends if a.knots_t[k] > self.t]
-            for k0, k1 in zip(ends, ends[1:]):
+            for k0, k1 in itertools.pairwise(ends):
                 sl = slice(k0 + 1, k1 + 1)
                 out.append(PvtBlock(a.knots_q[sl].copy(), a.knots_v[sl].copy(), np.diff(a.knots_t[k0:k1 + 1]),
                                     opens=False, closes=False))

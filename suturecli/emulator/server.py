@@ -64,7 +64,7 @@ class Emulator(EmulatedController):
         faults: tuple[Fault | str, ...] | list[Fault | str] = (),
         arm: str = "servo",
         listen_data_timeout_s: float | None = None,
-        quirks: Quirks | list[str] | tuple[str, ...] = Quirks(),
+        quirks: Quirks | list[str] | tuple[str, ...] = (),
     ) -> None:
         quirks = quirks if isinstance(quirks, Quirks) else parse_quirks(list(quirks))
         super().__init__(robot, speed, faults, arm, listen_data_timeout_s, quirks)

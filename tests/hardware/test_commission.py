@@ -23,7 +23,7 @@ def commission(emu: Emulator, out: Path, *extra: str) -> subprocess.CompletedPro
         [sys.executable, "-m", "suturecli", "commission", "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
          "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes",
          "--out", str(out), *extra],
-        capture_output=True, text=True, timeout=240)
+        check=False, capture_output=True, text=True, timeout=240)
 
 
 def check_defaults(found: dict, timeout_s: float = 0.1) -> None:
@@ -105,7 +105,7 @@ def test_each_quirk_is_found(robot, tmp_path, quirk):
 
 def test_no_controller_is_one_line_exit_3_naming_the_endpoint(closed_port, tmp_path):
     p = subprocess.run([sys.executable, "-m", "suturecli", "commission", "--robot", "127.0.0.1", "--tm-port",
-                        str(closed_port), "--yes", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+                        str(closed_port), "--yes", "--out", str(tmp_path)], check=False, capture_output=True, text=True, timeout=120)
     assert p.returncode == 3 and len(p.stderr.strip().splitlines()) == 1
     assert f"127.0.0.1:{closed_port}" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "commission.json").exists()
@@ -115,7 +115,7 @@ def test_no_controller_is_one_line_exit_3_naming_the_endpoint(closed_port, tmp_p
                                           (["--task", "no-such-task"], "no-such-task")])
 def test_bad_option_is_one_line_exit_2(args, needle, tmp_path):
     p = subprocess.run([sys.executable, "-m", "suturecli", "commission", "--robot", "127.0.0.1", "--yes",
-                        "--out", str(tmp_path), *args], capture_output=True, text=True, timeout=120)
+                        "--out", str(tmp_path), *args], check=False, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and needle in p.stderr
 
 
@@ -124,7 +124,7 @@ def test_declined_prompt_moves_nothing(robot, tmp_path):
         p = subprocess.run(
             [sys.executable, "-m", "suturecli", "commission", "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
              "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--out", str(tmp_path)],
-            input="n\n", capture_output=True, text=True, timeout=120)
+            input="n\n", check=False, capture_output=True, text=True, timeout=120)
         assert emu.motion.moving_since is None
     assert p.returncode == 3 and "out of any body" in p.stdout + p.stderr
     assert not (tmp_path / "commission.json").exists()

@@ -21,7 +21,7 @@ def run(emu: Emulator, out: Path, task: str = "single-stitch") -> subprocess.Com
     return subprocess.run(
         [sys.executable, "-m", "suturecli", "run", task, "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
          "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes", "--out", str(out)],
-        capture_output=True, text=True, timeout=600)
+        check=False, capture_output=True, text=True, timeout=600)
 
 
 def commissioned_task(emu: Emulator, folder: Path, default_task_path: Path) -> Path:
@@ -33,7 +33,7 @@ def commissioned_task(emu: Emulator, folder: Path, default_task_path: Path) -> P
         [sys.executable, "-m", "suturecli", "commission", "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
          "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes",
          "--out", str(folder / "commission"), "--write", str(robot_copy)],
-        capture_output=True, text=True, timeout=240)
+        check=False, capture_output=True, text=True, timeout=240)
     assert robot_copy.exists(), p.stderr
     data = yaml.safe_load(default_task_path.read_text())
     data["robot"] = str(robot_copy)
@@ -100,7 +100,7 @@ def test_default_run_completes_against_an_emulator_at_4x(robot, tmp_path):
         t0 = time.monotonic()
         p = subprocess.run([exe, "run", "single-stitch", "--robot", "127.0.0.1", "--tm-port", str(ports[0]),
                             "--modbus-port", str(ports[1]), "--servo", f"127.0.0.1:{ports[2]}", "--yes",
-                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+                            "--out", str(tmp_path)], check=False, capture_output=True, text=True, timeout=600)
         wall = time.monotonic() - t0
     finally:
         emu.terminate()

@@ -52,7 +52,7 @@ class RawNode:
             self.sock.settimeout(left)
             try:
                 chunk = self.sock.recv(65536)
-            except (TimeoutError, socket.timeout):
+            except TimeoutError:
                 break
             if not chunk:
                 break
@@ -133,13 +133,13 @@ def test_bad_quirk_is_a_task_error_naming_it(spec, needle):
 def test_bad_quirk_or_speed_on_the_command_line_is_one_line_exit_2():
     for args in (["--quirk", "bogus"], ["--quirk", "packet-join:x"], ["--speed", "12"], ["--speed", "0.2"]):
         p = subprocess.run([sys.executable, "-m", "suturecli", "emulate", "--tm-port", "0", *args],
-                           capture_output=True, text=True, timeout=60)
+                           check=False, capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
         assert args[0] in p.stderr
 
 
 def test_emulate_help_says_the_timeouts_stay_in_wall_clock_time():
-    p = subprocess.run([sys.executable, "-m", "suturecli", "emulate", "--help"], capture_output=True, text=True,
+    p = subprocess.run([sys.executable, "-m", "suturecli", "emulate", "--help"], check=False, capture_output=True, text=True,
                        timeout=60, env={**__import__("os").environ, "COLUMNS": "200"})
     text = " ".join(p.stdout.split())
     assert p.returncode == 0 and "wall-clock time" in text and "0.25..10" in text and "--quirk" in text
