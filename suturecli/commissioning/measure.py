@@ -79,18 +79,26 @@ def tag_push(probe: Probe) -> bool:
     raise HardwareError(f"TM listen node {probe.listen.endpoint}: queue tag {tag} not reached 0.5 s after its motion")
 
 
+def _rolls_through(probe: Probe, size: int) -> bool:
+    """One roll in two packets of `size` points: whether joint 6's speed showed no stop between them."""
+    probe.in_node()
+    t_sent = probe.send_all(probe.roll_packets([size, size], probe.new_tag()))
+    samples = probe.watch(t_sent + 2 * size * SEGMENT_S + 0.6)  # to the end: a dip may touch rest
+    if not any(abs(s.v6) >= 0.3 * ROLL_SPEED for s in samples):
+        raise HardwareError(f"TM Modbus {probe.modbus.endpoint}: joint 6 did not move on a {size}-point PVT "
+                            f"packet (register 7913 reads its speed)")
+    return not has_dip(samples)
+
+
 def min_points_per_packet(probe: Probe) -> int | None:
     """The fewest PVT points per packet that the arm rolls through from one packet into the next without
-    coming to rest (two packets of that size); None if even PACKET_SIZES[-1] points stop between packets."""
+    coming to rest (two packets of that size); None if even PACKET_SIZES[-1] points stop between packets.
+
+    A size counts only if two rolls in a row show no stop: on a loaded PC sparse Modbus samples can miss a
+    stop, never invent one, so a single smooth roll is not proof.
+    """
     for size in PACKET_SIZES:
-        probe.in_node()
-        tag = probe.new_tag()
-        t_sent = probe.send_all(probe.roll_packets([size, size], tag))
-        samples = probe.watch(t_sent + 2 * size * SEGMENT_S + 0.6)  # to the end: a dip may touch rest
-        if not any(abs(s.v6) >= 0.3 * ROLL_SPEED for s in samples):
-            raise HardwareError(f"TM Modbus {probe.modbus.endpoint}: joint 6 did not move on a {size}-point PVT "
-                                f"packet (register 7913 reads its speed)")
-        if not has_dip(samples):
+        if _rolls_through(probe, size) and _rolls_through(probe, size):
             return size
     return None
 
