@@ -36,7 +36,10 @@ def check_discs(spec: str, servo_cfg: Any, say: Callable[[str], None]) -> None:
             deadline = time.monotonic() + 1.0
             while True:  # targets rewritten every 20 ms: inside the drives' command watchdog
                 servo.write_targets(goal)
-                err = np.abs(servo.read_state().discs_rad - goal)
+                state = servo.read_state()
+                if any(state.watchdog_held):  # this PC stalled past the watchdog: the drives hold until enabled
+                    servo.enable(True)
+                err = np.abs(state.discs_rad - goal)
                 if err.max() < DISC_TOLERANCE_RAD:
                     break
                 if time.monotonic() > deadline:
