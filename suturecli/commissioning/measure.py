@@ -140,13 +140,15 @@ def stale_tags(probe: Probe, option: int | None) -> bool:
     """Whether, after a stop, the stopped motion's end tag is reported done once the next motion arrives."""
     probe.in_node()
     stale = probe.new_tag()
-    t_sent = probe.send_all(probe.roll_packets([10], stale))
+    t_sent = probe.send_all(probe.roll_packets([20], stale))
     probe.watch(t_sent + 0.3)
+    if abs(probe.sample().v6) < 0.3 * ROLL_SPEED:
+        raise HardwareError(f"TM Modbus {probe.modbus.endpoint}: joint 6 not rolling 0.3 s into a 2 s roll")
     probe.script([f"StopAndClearBuffer({0 if option is None else option})"])
     probe.watch(time.monotonic() + 0.3)
     if _tag_done(probe, stale):
         raise HardwareError(f"TM listen node {probe.listen.endpoint}: queue tag {stale} reported done although "
-                            f"its motion was stopped 0.7 s before its end")
+                            f"its motion was stopped before its end")
     probe.in_node()
     nxt = probe.new_tag()
     t_sent = probe.send_all(probe.roll_packets([6], nxt))
