@@ -90,6 +90,7 @@ class Probe:
     def new_tag(self) -> int:
         """A queue tag not used before in this commissioning (1..14; 15 is the keep-alive's)."""
         self._tag = self._tag % 14 + 1
+        self.listen.tags_reached.discard(self._tag)  # a number used before: forget that it was reached then
         return self._tag
 
     def beat(self, force: bool = False) -> None:
