@@ -8,7 +8,10 @@ exactly where they are commanded and stops act at once. Joint limits come from t
 
 The emulated project loops every exit of its Listen node back into it: after `ScriptExit()`, a priority
 `ScriptExit(0)` or a data timeout the node is entered again once the arm is at rest, and the entry message
-goes to the clients connected then.
+goes to the clients connected then. The timeouts on link silence (the node's data timeout, the drives'
+command watchdog) count wall-clock time whatever `speed` is: they watch the network, not the motion.
+`quirks` switches the points the TM documentation leaves open (quirks.py); the node's own state is in
+node_flow.py.
 """
 
 from __future__ import annotations
@@ -26,27 +29,30 @@ from scipy.spatial.transform import Rotation
 from ..errors import TaskError
 from ..hardware.tm_state import COIL_PLAY_PAUSE, COIL_STOP
 from .arm import ServoLoop, brake_reference, profile_reference, rate_limited_reference
-from .faults import Fault, apply_fault, parse_fault
-from .listen_node import NODE_MESSAGE, ListenNode
+from .faults import Fault, fire_due_faults, parse_fault
+from .listen_node import ListenNode
 from .modbus_devices import DiscDrive, TmTable
 from .motion_queue import MotionQueue
+from .node_flow import NodeFlow
+from .quirks import Quirks
 
 ARM_MODES = ("ideal", "servo")
 ARM_SETTLE_RAD = 1e-7  # below float32 deg resolution on Modbus (1e-7 relative at ~100 deg)
 DISC_SETTLE_COUNTS = 0.01
 
 
-class EmulatedController:
+class EmulatedController(NodeFlow):
     """The emulated TM5-700 controller and disc drives: motion queue, joint dynamics, listen-node state,
     faults and the state tables; no sockets (`server.Emulator` serves it on the three protocols).
 
     Args:
         robot: a loaded Robot, or a bundled robot name / robot YAML path.
-        speed: emulated seconds per wall-clock second.
+        speed: emulated seconds per wall-clock second (the timeouts on link silence stay in wall-clock time).
         faults: Fault(kind, at_s[, joint]) or "kind@seconds" / "stick:J@seconds", timed from the first motion.
         arm: "servo" (joints and discs through their position loops) or "ideal" (exactly as commanded).
-        listen_data_timeout_s: the listen node's data timeout [s], 0 = off; None: the robot file's
-            `tm.listen_data_timeout_s`.
+        listen_data_timeout_s: the listen node's data timeout [s of wall-clock silence], 0 = off; None: the
+            robot file's `tm.listen_data_timeout_s` (the `data-timeout:S` quirk overrides both).
+        quirks: the controller's answers to what the documentation leaves open (default: none).
     """
 
     def __init__(
@@ -56,6 +62,7 @@ class EmulatedController:
         faults: tuple[Fault | str, ...] | list[Fault | str] = (),
         arm: str = "servo",
         listen_data_timeout_s: float | None = None,
+        quirks: Quirks | None = None,
     ) -> None:
         from ..hardware.servo import CountScale, Coupling
         from ..model.kinematics import Kinematics
@@ -70,11 +77,14 @@ class EmulatedController:
         if arm not in ARM_MODES:
             raise TaskError(f"--arm: {arm!r} must be one of {', '.join(ARM_MODES)}")
         timeout = cfg.tm.listen_data_timeout_s if listen_data_timeout_s is None else float(listen_data_timeout_s)
+        quirks = quirks if quirks is not None else Quirks()
+        timeout = timeout if quirks.data_timeout_s is None else quirks.data_timeout_s
         if not (math.isfinite(timeout) and timeout >= 0.0):
             raise TaskError(f"listen_data_timeout_s: {timeout} must be >= 0 s (0 = off)")
         self.speed = float(speed)
         self.arm_mode = arm
         self.data_timeout_s = timeout
+        self.quirks = quirks
         self.faults = [parse_fault(f) if isinstance(f, str) else f for f in faults]
         self.servo_cfg, self.coupling, self.scale = cfg.servo, Coupling(cfg.coupling), CountScale.of(cfg.servo)
         self.cycle_s = float(cfg.response.cycle_s)
@@ -83,7 +93,7 @@ class EmulatedController:
         arm_resp, disc_resp = cfg.response.arm, cfg.response.discs
         self.motion = MotionQueue(
             np.zeros(6), lim.lower[:6].copy(), lim.upper[:6].copy(), lim.velocity[:6].copy(),
-            stop_decel=np.array(arm_resp.stop_decel_rad_s2) if servo_arm else None,
+            stop_decel=np.array(arm_resp.stop_decel_rad_s2) if servo_arm else None, join_points=quirks.packet_join_points,
         )
         self.arm = ServoLoop(np.zeros(6), arm_resp.bandwidth_hz, arm_resp.damping_ratio,
                              np.array(arm_resp.accel_limit_rad_s2), lim.velocity[:6], ARM_SETTLE_RAD)
@@ -114,6 +124,7 @@ class EmulatedController:
         rest = (np.zeros(6), np.zeros(6))
         self._cmd = (rest, rest)  # commands (q, v) of the last two cycles: the joints act one cycle late
         self._last_packet_s: float | None = None  # arms the data timeout (None: no packet since entry)
+        self._updated_at = 0.0  # emulator time of the last state update (to tell the emulator's own stalls)
         self._reenter = False  # the node was left and the project flow loops back into it
         self._posts: list[tuple[str, str]] = []
         self._pose_key = b""
@@ -152,66 +163,18 @@ class EmulatedController:
         with self._lock:
             return self.motion.pvt_ahead_s(self._sim_t)
 
-    def set_listen(self, listening: bool) -> None:
-        """Put the robot's project in (True) or out of (False) its listen node."""
-        with self._lock:
-            self._reenter = False
-            if listening and not self.listen_mode:
-                self._enter_node(self._sim_t)
-            elif not listening:
-                self.listen_mode = False
-        self._flush_posts()
-
     def inject_error(self, code: int) -> None:
         """Put the controller in error with `code` (7201 set, 7320 = code, motion stopped), as a fault would."""
         with self._lock:
             self.motion.fault(int(code))
             self.events.append((self.now(), f"error 0x{int(code):X}"))
 
-    # ----------------------------------------------------------------- listen node hooks
-    def on_packet(self) -> None:
-        """A packet arrived at the listen node: the data timeout starts over."""
-        self._update()
-        with self._lock:
-            if self.listen_mode:
-                self._last_packet_s = self.now()
-
-    def exit_node(self, why: str) -> None:
-        """Leave the listen node by its fail path now (ScriptExit(0)): stop, then the flow loops back."""
-        with self._lock:
-            self.motion.stop(self._sim_t)
-            self._leave_node(why)
-
-    def _leave_node(self, why: str) -> None:
-        self.listen_mode = False
-        self._reenter = True
-        self._last_packet_s = None
-        self.events.append((self._sim_t, f"listen node left: {why}"))
-
-    def _enter_node(self, t: float) -> None:
-        self.listen_mode = True
-        self._last_packet_s = None
-        self.events.append((t, "listen node entered"))
-        self._posts.append(("TMSCT", f"0,{NODE_MESSAGE}"))
-
-    def _flush_posts(self) -> None:
-        """Send queued pushes (entry message, tags) to the clients, on the server thread."""
-        with self._lock:
-            posts, self._posts = self._posts, []
-        if not posts or self._loop is None:
-            return
-        if threading.current_thread() is self._thread:
-            for header, data in posts:
-                self._node.broadcast(header, data)
-        else:
-            for header, data in posts:
-                self._loop.call_soon_threadsafe(self._node.broadcast, header, data)
-
     # ----------------------------------------------------------------- simulation
     def _update(self) -> None:
         """Advance controller, arm and drives to now, fire due faults, push what the clients must hear."""
         with self._lock:
             t = self.now()
+            self._forgive_stall(t)
             if self.arm_mode == "servo":
                 n = int((t - self._sim_t) / self.cycle_s + 1e-9)
                 for _ in range(n):
@@ -225,7 +188,7 @@ class EmulatedController:
                 if d.disabled_at_s is not None:
                     self.events.append((d.disabled_at_s, f"servo hold: disc drive {i + 1} (enable := 0)"))
                     d.disabled_at_s = None
-            self._fire_faults(self._sim_t)
+            fire_due_faults(self, self._sim_t)
         self._flush_posts()
 
     def _cycle(self, tk: float) -> None:
@@ -273,58 +236,20 @@ class EmulatedController:
         stuck = self.arm.stuck_at
         return np.where(np.isnan(stuck), q, stuck)
 
-    def _data_deadline(self) -> float:
-        """Emulator time the listen node's data timeout runs out (inf: off, or no packet since entering)."""
-        if not self.listen_mode or self._last_packet_s is None or self.data_timeout_s <= 0.0:
-            return math.inf
-        return self._last_packet_s + self.data_timeout_s
-
     def _next_deadline(self) -> float:
-        return min([self._data_deadline()] + [d.watchdog_due_s() for d in self.drives])
+        return min([self._data_deadline()] + [d.watchdog_due_s(self.speed) for d in self.drives])
 
     def _deadlines(self, t: float) -> None:
         """Fire the data timeout and the drives' watchdogs that are due by t."""
         if t >= self._data_deadline() - 1e-12:
             self._reached(self.motion.advance(t))  # tags passed before the timeout are still reported
-            self.motion.stop(t)
+            if not self.quirks.exit_keeps_motion:
+                self.motion.stop(t)
             self._leave_node(f"data timeout, no packet for {self.data_timeout_s:g} s (fail path)")
         for i, d in enumerate(self.drives):
-            if t >= d.watchdog_due_s() - 1e-12:
+            if t >= d.watchdog_due_s(self.speed) - 1e-12:
                 d.trip_watchdog(self.servo_cfg.registers.enable)
                 self.events.append((t, f"servo watchdog: disc drive {i + 1} holds, no command for {d.watchdog_s:g} s"))
-
-    def _flow(self, t: float) -> None:
-        """The project flow around the Listen node: leave on a queued ScriptExit, loop back in once at rest."""
-        if self.motion.exit_requested:
-            self.motion.exit_requested = False
-            self.motion.queue.clear()  # at rest already; what was queued behind the exit goes with the node
-            self.motion.pvt_mode = False
-            self._leave_node("ScriptExit()")
-        if self._reenter and self.motion.active is None and self.table.project_running and not self.table.estop:
-            self._reenter = False
-            self._enter_node(t)
-
-    def _reached(self, tags: list[int]) -> None:
-        for n in tags:
-            self._posts.append(("TMSTA", f"01,{n:02d},true"))
-
-    def _fire_faults(self, t: float) -> None:
-        start = self.motion.moving_since
-        if start is None:
-            return
-        for i, f in enumerate(self.faults):
-            if i in self._fired or t < start + f.at_s:
-                continue
-            self._fired.add(i)
-            self.events.append((t, f"fault {f.kind}" + (f" joint {f.joint}" if f.joint else "")))
-            apply_fault(self, f)
-
-    def _stick(self, joint: int) -> None:
-        """Joint `joint` (1..8) stops following its command; its feedback stays live (it just stays put)."""
-        if joint <= 6:
-            self.arm.stick(joint - 1)
-        else:
-            self._wrist_stuck[joint - 6] = self._wrist_joints(raw=True)[joint - 6]
 
     # ----------------------------------------------------------------- state shown to clients
     def _wrist_joints(self, raw: bool = False) -> np.ndarray:
@@ -374,9 +299,11 @@ class EmulatedController:
                 self.motion.error_code = 0
                 self.set_listen(True)
 
-    def _stop_motion(self, why: str) -> None:
+    def _stop_motion(self, why: str, option: str = "") -> None:
+        """A StopAndClearBuffer: option "" (plain), "0", "1" or "2"; with the stop0-current-packet quirk
+        options 0 and 1 clear only the packet being executed."""
         with self._lock:
-            self.motion.stop(self._sim_t)
+            self.motion.stop(self._sim_t, current_only=self.quirks.stop0_current_packet and option in ("0", "1"))
             self.events.append((self.now(), why))
 
     def _after_script(self) -> None:
