@@ -13,7 +13,7 @@ _BASE: dict[str, Any] = {
     "gains": {"k1": 40.0, "k2": 40.0},
     "damping": {"sigma0": 1.0e-4, "p_s": 5.0e-6},
     "motion": {"waypoints": 20, "transfer_waypoints": 10, "rate_hz": 50, "stitch_duration_s": 2.0},
-    "acceptance": {"tip_error_m": 1.0e-3, "rcm_error_m": 1.0e-3},
+    "acceptance": {"tip_error_m": 1.0e-4, "rcm_error_m": 1.0e-4},
     "docking": {"speed_m_s": 0.1},
 }
 

@@ -13,12 +13,14 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from ..workflows.provenance import PROVENANCE_KEYS
 from .records import Entry, Outcome
 
 TIMING_KEYS = ("pipeline_time_s", "wall_time_s", "realtime_factor")
 # Constant per batch, lists, or already in their own column.
 SKIP_KEYS = frozenset({"task", "command", "ok", "failures", "throws", "out_dir", "limits", "infeasible",
-                       "infeasible_category", "infeasible_message", "figure", *TIMING_KEYS})
+                       "infeasible_category", "infeasible_message", "figure", *TIMING_KEYS,
+                       *PROVENANCE_KEYS})  # provenance varies from run to run: summary.json only
 STATUSES = ("passed", "failed", "error")
 
 

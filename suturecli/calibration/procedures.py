@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import LimitsExceeded, SutureError, TaskError
-from ..files.yaml_edit import set_number_list, write_validated
+from ..files.yaml_edit import set_number_list, set_top_string, write_validated
 from ..files.yaml_reader import read_text
 from ..model.kinematics import Kinematics
 from ..model.robot import Robot
@@ -92,15 +92,23 @@ def refuse_if_problems(summary: dict[str, Any], written: Path | None) -> None:
         raise LimitsExceeded(f"{what}: " + "; ".join(summary["problems"]))
 
 
-def _edit(path: Path, key_path: tuple[str, ...], values: list[float], validate: Callable[[Path], None]) -> Any:
-    """Write `values` at key_path; returns what the file held there before (None if the key was absent)."""
+def _edit(path: Path, key_path: tuple[str, ...], values: list[float], validate: Callable[[Path], None],
+          stamp: bool = False) -> Any:
+    """Write `values` at key_path (and, with `stamp`, the time as `calibrated_utc`, which every run's
+    summary.json records); returns what the file held there before (None if the key was absent)."""
+    import datetime
+
     import yaml
 
     text = read_text(path, "YAML")
     old: Any = yaml.safe_load(text)
     for key in key_path:
         old = old.get(key) if isinstance(old, dict) else None
-    write_validated(path, set_number_list(text, str(path), key_path, values), validate)
+    new = set_number_list(text, str(path), key_path, values)
+    if stamp:
+        now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        new = set_top_string(new, str(path), "calibrated_utc", now)
+    write_validated(path, new, validate)
     return old
 
 
@@ -137,4 +145,4 @@ def write_robot_values(robot_path: Path, key_path: tuple[str, ...], values: list
     """Set one list in a robot YAML (e.g. tool.jaw_tip_offset_m), keeping the rest; returns the old value."""
     if Path(robot_path).suffix not in (".yaml", ".yml"):
         raise TaskError(f"--write-robot: {robot_path} is not a robot .yaml file")
-    return _edit(Path(robot_path), key_path, values, _validate_robot(key_path, values))
+    return _edit(Path(robot_path), key_path, values, _validate_robot(key_path, values), stamp=True)

@@ -122,6 +122,17 @@ def set_string(text: str, source: str, key_path: Sequence[str], value: str) -> s
     return text[: node.start_mark.index] + json.dumps(value) + text[node.end_mark.index :]
 
 
+def set_top_string(text: str, source: str, key: str, value: str) -> str:
+    """Text with the top-level scalar `key` set to the string `value` (appended at the end if absent)."""
+    import json
+
+    node = yaml.compose(text, Loader=yaml.SafeLoader)
+    if isinstance(node, yaml.MappingNode) and _find(node, key) is not None:
+        return set_string(text, source, (key,), value)
+    sep = "" if not text or text.endswith("\n") else "\n"
+    return text + sep + f"{key}: {json.dumps(value)}\n"
+
+
 def write_validated(path: Path, text: str, validate: Callable[[Path], object]) -> None:
     """Replace path with text only if `validate(temporary copy)` accepts it (atomic rename).
 

@@ -197,6 +197,7 @@ class RobotConfig(_Section):
     servo: ServoSection | None = None
     coupling: CouplingSection | None = None
     response: ResponseSection = ResponseSection()
+    calibrated_utc: str | None = Field(default=None, description="when `suture calibrate` last wrote this file (UTC)")
 
 
 @dataclass(frozen=True)

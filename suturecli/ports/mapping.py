@@ -46,6 +46,8 @@ class PortsResult:
     rows: list[PortRow]
     wall_s: float
     where: str
+    task_path: Path | None = None
+    started_utc: str = ""  # when the map started (provenance)
 
 
 def _row(candidate: Candidate, outcome: Any) -> PortRow:
@@ -90,8 +92,10 @@ def run_ports(
     from ..batch.runners import open_runner, run_dask, run_local
     from ..spec.task import body_normal
     from ..spec.task_file import load_task
+    from ..workflows.provenance import utc_now
     from .grid import candidate_grid, check_grid, wall_basis
 
+    started = utc_now()
     start = time.perf_counter()
     check_grid(options.radius_m, options.step_m)
     check_options(BatchOptions(command="plan", workers=options.workers, scheduler=options.scheduler,
@@ -126,4 +130,4 @@ def run_ports(
         else:
             run_local(list(jobs.values()), runner, done)
     ordered = [rows[k] for k in range(len(candidates))]
-    return PortsResult(loaded, basis, options, ordered, time.perf_counter() - start, where)
+    return PortsResult(loaded, basis, options, ordered, time.perf_counter() - start, where, Path(task_path), started)

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..analysis.margins import SCORE_FORMULA
+from ..workflows.provenance import loaded_robot, provenance_fields
 from .mapping import PortRow, PortsResult
 
 CSV_COLUMNS = (
@@ -101,6 +102,7 @@ def ports_summary(result: PortsResult) -> dict[str, Any]:
         },
         "where": result.where,
         "wall_s": result.wall_s,
+        **provenance_fields(result.task_path, loaded_robot(result.loaded), result.started_utc),
     }
 
 

@@ -26,8 +26,9 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
+from .limit_ranges import sweep_axis_problem
 from .validation import Real
 
 MAX_VARIANTS = 10_000
@@ -89,6 +90,15 @@ class SweepParameters(_Section):
     plant_friction_nm: Axis | None = None
     plant_sensor_noise: Axis | None = None
     plant_payload_kg: Axis | None = None
+
+    @field_validator("*")
+    @classmethod
+    def _plausible(cls, axis: Any, info: Any) -> Any:
+        # The same ranges as the limit keys (spec/limit_ranges.py): needle_radius_m [6, 8, 10] is millimetres.
+        problem = sweep_axis_problem(info.field_name, axis) if axis is not None else None
+        if problem is not None:
+            raise ValueError(problem)
+        return axis
 
 
 class Sweep(_Section):

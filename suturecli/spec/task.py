@@ -12,6 +12,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from .limit_ranges import described, range_checker
 from .resources import DEFAULT_ROBOT
 from .sweep_model import Sweep
 from .tissue_params import TissueModel
@@ -82,13 +83,21 @@ class Compensation(_Section):
 class Acceptance(_Section):
     """Limits a plan must meet for exit 0 (DESIGN.md "Metrics")."""
 
-    tip_error_m: Real = Field(default=1e-6, gt=0.0, description="largest needle-tip error of the plan [m]")
-    rcm_error_m: Real = Field(default=1e-6, gt=0.0, description="largest RCM error with the instrument in the body [m]")
-    entry_exit_error_m: Real = Field(default=1e-5, gt=0.0, description="tip crossing the surface off f or g [m]")
-    bite_depth_error_m: Real = Field(default=2e-5, gt=0.0, description="deepest tip point off d = r - h [m]")
-    min_insertion_m: Real = Field(default=0.03, ge=0.0, description="wrist-pitch axis past the trocar [m]")
+    tip_error_m: Real = Field(default=1e-6, gt=0.0,
+        description=described("acceptance.tip_error_m", "largest needle-tip error of the plan [m]"))
+    rcm_error_m: Real = Field(default=1e-6, gt=0.0,
+        description=described("acceptance.rcm_error_m", "largest RCM error with the instrument in the body [m]"))
+    entry_exit_error_m: Real = Field(default=1e-5, gt=0.0,
+        description=described("acceptance.entry_exit_error_m", "tip crossing the surface off f or g [m]"))
+    bite_depth_error_m: Real = Field(default=2e-5, gt=0.0,
+        description=described("acceptance.bite_depth_error_m", "deepest tip point off d = r - h [m]"))
+    min_insertion_m: Real = Field(default=0.03, ge=0.0,
+        description=described("acceptance.min_insertion_m", "wrist-pitch axis past the trocar [m]"))
     min_chord_m: Real = Field(default=0.002, ge=0.0, le=0.1,
-                              description="shortest throw: |entry - exit| below this is refused [m]")
+                              description=described("acceptance.min_chord_m",
+                                                    "shortest throw: |entry - exit| below this is refused [m]"))
+
+    _plausible = field_validator("*")(range_checker("acceptance"))
 
 
 JOINT_COUNT = 8
@@ -142,8 +151,12 @@ class Plant(_Section):
 class SimAcceptance(_Section):
     """Limits a simulated run must meet for exit 0 (over the motion and settle, after the lead-in)."""
 
-    tip_error_m: Real = Field(default=5e-5, gt=0.0, description="largest simulated needle-tip error [m]")
-    rcm_error_m: Real = Field(default=5e-5, gt=0.0, description="largest simulated RCM error in the body [m]")
+    tip_error_m: Real = Field(default=5e-5, gt=0.0,
+        description=described("sim.acceptance.tip_error_m", "largest simulated needle-tip error [m]"))
+    rcm_error_m: Real = Field(default=5e-5, gt=0.0,
+        description=described("sim.acceptance.rcm_error_m", "largest simulated RCM error in the body [m]"))
+
+    _plausible = field_validator("*")(range_checker("sim.acceptance"))
 
 
 class Sim(_Section):
@@ -191,13 +204,20 @@ class RunLimits(_Section):
 
     # 0.5 mm: a joint that stops following (emulator fault stick:2) is caught before the shaft is 1 mm off
     # the trocar, while a healthy run stays within microns of it.
-    rcm_error_m: Real = Field(default=5e-4, gt=0.0, description="stop when the RCM error exceeds this [m]")
-    tip_error_m: Real = Field(default=2e-3, gt=0.0, description="stop when the tip error exceeds this [m]")
+    rcm_error_m: Real = Field(default=5e-4, gt=0.0,
+        description=described("run.limits.rcm_error_m", "stop when the RCM error exceeds this [m]"))
+    tip_error_m: Real = Field(default=2e-3, gt=0.0,
+        description=described("run.limits.tip_error_m", "stop when the tip error exceeds this [m]"))
     tracking_error_rad: Real = Field(default=2e-3, gt=0.0,
-                                     description="stop when an arm joint is this far off the planned path [rad]")
-    feedback_age_s: Real = Field(default=0.1, gt=0.0, le=5.0, description="stop when feedback is older [s]")
-    accept_rcm_error_m: Real = Field(default=5e-4, gt=0.0, description="acceptance: largest measured RCM error [m]")
-    accept_tip_error_m: Real = Field(default=5e-4, gt=0.0, description="acceptance: largest measured tip error [m]")
+                                     description=described("run.limits.tracking_error_rad", "stop when an arm joint is this far off the planned path [rad]"))
+    feedback_age_s: Real = Field(default=0.1, gt=0.0, le=5.0,
+        description=described("run.limits.feedback_age_s", "stop when feedback is older [s]"))
+    accept_rcm_error_m: Real = Field(default=5e-4, gt=0.0,
+        description=described("run.limits.accept_rcm_error_m", "acceptance: largest measured RCM error [m]"))
+    accept_tip_error_m: Real = Field(default=5e-4, gt=0.0,
+        description=described("run.limits.accept_tip_error_m", "acceptance: largest measured tip error [m]"))
+
+    _plausible = field_validator("*")(range_checker("run.limits"))
 
 
 class Body(_Section):

@@ -57,16 +57,20 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True)
     from ..planning.planner import plan_task
     from ..planning.segment import phase_names
     from ..spec.task_file import load_task
+    from .provenance import loaded_robot, provenance_fields, utc_now
 
+    started = utc_now()
     loaded = load_task(task_path)
     try:
         plan = plan_task(loaded)
     except InfeasibleError as exc:
         from ..reports.infeasible import write_infeasible
 
-        write_infeasible(output_dir(out, loaded.name, "plan"), loaded, exc, "plan", figures)
+        write_infeasible(output_dir(out, loaded.name, "plan"), loaded, exc, "plan", figures,
+                         extra=provenance_fields(task_path, loaded_robot(loaded), started))
         raise
     summary, trace, tip_err, in_body = plan_summary(plan, Kinematics(plan.robot))
+    summary.update(provenance_fields(task_path, plan.robot, started))
     folder = output_dir(out, loaded.name, "plan")
     drawing = None
     if figures:  # drawn alongside the files (figure_pool: a second process where it pays)

@@ -60,6 +60,7 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
     from ..sim.runner import run_sim
     from ..spec.task_file import load_task
+    from .provenance import loaded_robot, provenance_fields, utc_now
 
     task_path, out = Path(task_path), (Path(out) if out is not None else None)
     gui = bool(overrides.pop("gui", False))
@@ -67,13 +68,15 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     progress = overrides.pop("progress", None)
     names = overrides.pop("option_names", None) or {}
     given = {k: v for k, v in names.items() if overrides.get(k) is not None}
+    started = utc_now()
     loaded = apply_overrides(load_task(task_path), overrides, given)
     try:
         plan = plan_task(loaded)
     except InfeasibleError as exc:
         from ..reports.infeasible import write_infeasible
 
-        write_infeasible(output_dir(out, loaded.name, "sim"), loaded, exc, "sim", figures)
+        write_infeasible(output_dir(out, loaded.name, "sim"), loaded, exc, "sim", figures,
+                         extra=provenance_fields(task_path, loaded_robot(loaded), started))
         raise
     try:
         settings = resolve_settings(loaded, plan, gui)
@@ -85,7 +88,7 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     limits = sim_limits(loaded)
     ev = evaluate_sim(plan, settings, result, limits)
     ev.summary["limits"] = limits
-    summary = _finite_or_none(ev.summary)
+    summary = _finite_or_none({**ev.summary, **provenance_fields(task_path, plan.robot, started)})
     drawing = None
     if figures:  # drawn alongside the files (figure_pool: a second process where it pays)
         from ..figures.pool import start_figures
