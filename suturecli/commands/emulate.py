@@ -21,7 +21,7 @@ def emulate(
     record: Annotated[Path | None, typer.Option("--record", help="Write the joints the arm reached: CSV t_s,q1..q8 in rad.")] = None,
     fault: Annotated[
         list[str] | None,
-        typer.Option("--fault", help="KIND@SECONDS of emulated time after the first motion starts (repeatable); KIND: estop, drop, stall, servo, garble, or stick:J (joint J 1..8 stops following, feedback stays live)."),
+        typer.Option("--fault", help="KIND@SECONDS of emulated time after the first motion starts (repeatable); KIND: estop, drop, stall, servo, garble, or stick:J (joint J 1..8 stops following, feedback stays live; stick:J@S:D lets go after D seconds)."),
     ] = None,
     speed: Annotated[float, typer.Option("--speed", help="Emulated time per wall-clock time.")] = 1.0,
     arm: Annotated[

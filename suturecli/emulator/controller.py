@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 from ..errors import TaskError
 from ..hardware.tm_state import COIL_PLAY_PAUSE, COIL_STOP
 from .arm import ServoLoop, brake_reference, profile_reference, rate_limited_reference
-from .faults import Fault, apply_fault, parse_fault
+from .faults import Fault, apply_fault, parse_fault, release_fault
 from .listen_node import NODE_MESSAGE, ListenNode
 from .modbus_devices import DiscDrive, TmTable
 from .motion_queue import MotionQueue
@@ -105,7 +105,7 @@ class EmulatedController:
         self.garble = False
         self.events: list[tuple[float, str]] = []  # (emulator time [s], what happened), for tests and logs
         self.queue_depths: list[tuple[float, float]] = []  # (time, PVT seconds queued) after each script
-        self._fired: set[int] = set()
+        self._fired: dict[int, float] = {}  # fault index -> emulator time it fired
         self._node = ListenNode(self)
         self._loop: asyncio.AbstractEventLoop | None = None  # the server's event loop, once serving
         self._thread: threading.Thread | None = None
@@ -309,13 +309,17 @@ class EmulatedController:
             self._posts.append(("TMSTA", f"01,{n:02d},true"))
 
     def _fire_faults(self, t: float) -> None:
+        for i, at in list(self._fired.items()):  # a stick for D seconds lets go D after it fired
+            f = self.faults[i]
+            if f.duration_s is not None and t >= at + f.duration_s and release_fault(self, f):
+                self.events.append((t, f"release {f.kind} joint {f.joint}"))
         start = self.motion.moving_since
         if start is None:
             return
         for i, f in enumerate(self.faults):
             if i in self._fired or t < start + f.at_s:
                 continue
-            self._fired.add(i)
+            self._fired[i] = t
             self.events.append((t, f"fault {f.kind}" + (f" joint {f.joint}" if f.joint else "")))
             apply_fault(self, f)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -11,21 +12,37 @@ from .modbus_devices import TmTable
 from .motion_queue import ERR_ESTOP
 
 FAULT_KINDS = ("estop", "drop", "stall", "servo", "garble")
-STICK = "stick"  # stick:J@S: joint J (1..8) stops following its command, feedback stays live
+STICK = "stick"  # stick:J@S[:D]: joint J (1..8) stops following its command (for D s), feedback stays live
 ALL_KINDS = (*FAULT_KINDS, f"{STICK}:J")
 
 
 class Fault(NamedTuple):
-    """A fault to inject `at_s` emulator seconds after the first motion starts (`joint`: 1..8, for stick)."""
+    """A fault to inject `at_s` emulator seconds after the first motion starts (`joint`: 1..8, for stick;
+    `duration_s`: a stick lets go this long after it fired, None: never)."""
 
     kind: str
     at_s: float
     joint: int | None = None
+    duration_s: float | None = None
+
+
+def _seconds(value: str, text: str, what: str) -> float:
+    try:
+        v = float(value)
+    except ValueError:
+        raise TaskError(f"--fault: {value!r} in {text!r} is not a number of seconds") from None
+    if not v >= 0.0:
+        raise TaskError(f"--fault: {what} {value!r} must be >= 0 s")
+    return v
 
 
 def parse_fault(text: str) -> Fault:
-    """Parse `KIND@SECONDS`, e.g. `estop@2.5` or `stick:2@3`; a bad one is a TaskError naming the text."""
+    """Parse `KIND@SECONDS`, e.g. `estop@2.5`, `stick:2@3` or `stick:2@3:0.5` (stuck for 0.5 s); a bad one is a
+    TaskError naming the text."""
     kind, sep, at = text.partition("@")
+    at, colon_d, dur = at.partition(":")
+    if colon_d and not kind.startswith(f"{STICK}:"):
+        raise TaskError(f"--fault: {text!r}: only stick:J@SECONDS:DURATION takes a duration")
     name, colon, joint_text = kind.partition(":")
     if not sep or (name not in FAULT_KINDS and name != STICK) or (name in FAULT_KINDS and colon):
         raise TaskError(f"--fault: {text!r} must be KIND@SECONDS with KIND one of {', '.join(ALL_KINDS)}")
@@ -34,13 +51,9 @@ def parse_fault(text: str) -> Fault:
         if not joint_text.isdigit() or not 1 <= int(joint_text) <= 8:
             raise TaskError(f"--fault: joint {joint_text!r} in {text!r} must be a joint number 1..8 (stick:J@SECONDS)")
         joint = int(joint_text)
-    try:
-        at_s = float(at)
-    except ValueError:
-        raise TaskError(f"--fault: {at!r} in {text!r} is not a number of seconds") from None
-    if not at_s >= 0.0:
-        raise TaskError(f"--fault: time {at!r} must be >= 0 s")
-    return Fault(name, at_s, joint)
+    at_s = _seconds(at, text, "time")
+    duration = _seconds(dur, text, "duration") if colon_d else None
+    return Fault(name, at_s, joint, duration)
 
 
 def apply_fault(ctrl: Any, fault: Fault) -> None:
@@ -64,3 +77,18 @@ def apply_fault(ctrl: Any, fault: Fault) -> None:
         ctrl.garble = True
     elif fault.kind == STICK:
         ctrl._stick(int(fault.joint))
+
+
+def release_fault(ctrl: Any, fault: Fault) -> bool:
+    """Let a stuck joint follow its command again (False if it was already free)."""
+    if fault.kind != STICK or fault.joint is None:
+        return False
+    if fault.joint <= 6:
+        if math.isnan(ctrl.arm.stuck_at[fault.joint - 1]):
+            return False
+        ctrl.arm.stuck_at[fault.joint - 1] = np.nan
+        return True
+    if math.isnan(ctrl._wrist_stuck[fault.joint - 6]):
+        return False
+    ctrl._wrist_stuck[fault.joint - 6] = np.nan
+    return True

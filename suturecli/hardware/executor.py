@@ -26,7 +26,7 @@ from .realtime import realtime_priority
 from .run_loop import AT_START_RAD, HEARTBEAT_S, RunState, approach, follow_path
 from .servo import Coupling, ServoClient
 from .stopping import emergency_stop, signals_held
-from .supervisor import Breach, Feedback, Supervisor
+from .supervisor import Breach, Feedback, JointFollow, Supervisor
 from .tm_listen import ListenNodeLeft, TmListenClient
 from .tm_state import TmStateClient
 
@@ -93,12 +93,13 @@ def measure_pose(plan: Plan, ep: Endpoints) -> np.ndarray:
 
 def execute(
     plan: Plan, program: RunProgram, ep: Endpoints, log: RowWriter, confirm: Callable[[str], bool],
-    recovering: bool = False,
+    recovering: bool = False, supervisor: Supervisor | None = None,
 ) -> RunOutcome:
     """Run a checked program on the robot at `ep`; stop on any breach. Connection failures raise HardwareError.
 
     A normal run refuses an instrument already in the body and reaches the dock pose by a route checked
     against the body; a recovery (`recovering`) starts where the robot stands (its plan begins there).
+    `supervisor`: default the task's run.limits with the per-joint check (a recovery passes its own).
     """
     robot = plan.robot
     cfg = robot.config
@@ -128,8 +129,8 @@ def execute(
                 confirmed = confirm(describe(plan, program, ep, q_now, speed_fraction, route, scheduling))
             if not confirmed:
                 raise TaskError("run not confirmed; nothing was moved")
-            run = RunState(plan, program, links, log, kin, coupling, Supervisor(task_run.limits),
-                       BodyMonitor(plan.loaded.task))
+            sup = supervisor or Supervisor(task_run.limits, JointFollow(plan.t, plan.q))
+            run = RunState(plan, program, links, log, kin, coupling, sup, BodyMonitor(plan.loaded.task))
             return _drive(run, speed_fraction, route)
     finally:
         links.close()

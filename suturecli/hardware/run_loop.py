@@ -95,7 +95,8 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     tip_err = float(np.linalg.norm(tip - tip_d))
     age = t_read - run.last_change
     track = tracker.residual if tracker is not None else 0.0
-    fb = Feedback(tip_err, rcm, age, status, servo.faults, in_body, track)
+    fb = Feedback(tip_err, rcm, age, status, servo.faults, in_body, track,
+                  *((t_read, s, tuple(q)) if tracker is not None else ()))  # per-joint check on the path
     phase = "approach" if approach else phase_at(run.plan, s)
     run.log.write([t_read, phase, s, *q, *tip, tip_err, rcm, age, status.error, status.estop, any(servo.faults),
                    in_body, track])

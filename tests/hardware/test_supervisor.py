@@ -268,3 +268,32 @@ def test_a_listen_node_left_because_of_an_estop_is_reported_as_the_estop():
     assert _root_cause(run_reading(HardwareError("TM Modbus 127.0.0.1:502: gone")), left) == left
     other = Breach("tip", "tip error 0.6 mm > 0.5 mm")
     assert _root_cause(run_reading(TmStatus(True, False, True, 7)), other) == other
+
+
+@pytest.mark.parametrize("joint", [2, 3])
+def test_a_stuck_joint_is_named_before_the_rcm_error_it_causes(plan, program, tmp_path, joint):
+    """Joint J stuck mid-throw (emulator stick:J): the stop names joint_J (cause joint_stuck), with the RCM
+    and tip errors still under their limits (the first cause, not its consequence)."""
+    out, emu, _ = _run(plan, program, tmp_path, faults=[f"stick:{joint}@{SPEED * _in_throw_s(plan, 1.0)}"], arm="ideal")
+    assert out.breach is not None and out.breach.cause == "joint_stuck", out.breach
+    assert out.breach.detail.startswith(f"joint_{joint} stopped following its command: commanded ")
+    assert out.rcm_error[out.in_body].max() < RunLimits().rcm_error_m
+    assert out.tip_error.max() < RunLimits().tip_error_m
+
+
+def test_joint_follow_rule_on_synthetic_motion():
+    """The per-joint rule: a joint the plan moves 5 mrad in 0.1 s that moves under 20 % of it is named; one that
+    follows, or one the plan holds still, is not."""
+    from suturecli.hardware.supervisor import JointFollow
+
+    t = np.linspace(0.0, 1.0, 1001)
+    q = np.zeros((1001, 8))
+    q[:, 1] = 0.05 * t  # joint_2 planned at 50 mrad/s
+    follow = JointFollow(t, q)
+    assert all(follow.check(s, s, q[int(s * 1000)]) is None for s in np.arange(0.0, 0.5, 0.01))  # following
+    stuck = JointFollow(t, q)
+    held = q[0].copy()
+    found = [stuck.check(s, s, held) for s in np.arange(0.0, 0.2, 0.01)]
+    first = next(b for b in found if b is not None)
+    assert first.cause == "joint_stuck" and first.detail.startswith("joint_2 stopped following its command")
+    assert "commanded 2.9 deg/s, measured 0.0" in first.detail
