@@ -274,7 +274,8 @@ def test_a_listen_node_left_because_of_an_estop_is_reported_as_the_estop():
 def test_a_stuck_joint_is_named_before_the_rcm_error_it_causes(plan, program, tmp_path, joint):
     """Joint J stuck mid-throw (emulator stick:J): the stop names joint_J (cause joint_stuck), with the RCM
     and tip errors still under their limits (the first cause, not its consequence)."""
-    out, emu, _ = _run(plan, program, tmp_path, faults=[f"stick:{joint}@{SPEED * _in_throw_s(plan, 1.0)}"], arm="ideal")
+    stick = f"stick:{joint}@{SPEED * _in_throw_s(plan, 1.0)}"
+    out, _, _ = _run(plan, program, tmp_path, faults=[stick], arm="ideal")
     assert out.breach is not None and out.breach.cause == "joint_stuck", out.breach
     assert out.breach.detail.startswith(f"joint_{joint} stopped following its command: commanded ")
     assert out.rcm_error[out.in_body].max() < RunLimits().rcm_error_m
