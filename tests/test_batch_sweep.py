@@ -172,3 +172,51 @@ def test_the_example_sweep_expands_to_its_grid():
     values = sweep_values(sweep)
     assert len(values) == 12
     assert sorted({v["tissue_tilt_y_deg"] for v in values}) == [-30.0, -10.0, 10.0, 30.0]
+
+
+def _batch(tmp_path: Path, data: dict[str, Any], *extra: str) -> tuple[Any, Path]:
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(data), encoding="utf-8")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["batch", str(tmp_path / "s.yaml"), "--command", "plan", "--no-figures",
+                                      "--workers", "2", "--out", str(out), "--junit", str(out / "junit.xml"),
+                                      *extra])
+    return result, out
+
+
+def test_one_parameter_sweep_with_an_impossible_variant_keeps_its_reports_and_each_variant_task(tmp_path: Path):
+    """One swept value, one variant passing and one impossible (issue 21: a TypeError in the sweep plot): exit 1
+    as an ordinary failure, summary.md, junit.xml and the PNG written; every variant folder keeps task.yaml, and
+    `suture plan` on it reproduces the variant's plan.csv byte for byte."""
+    result, out = _batch(tmp_path, {**BASE, "sweep": {"parameters": {"needle_radius_m": [0.0127, 0.005]}}})
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert (out / "summary.md").is_file() and (out / "junit.xml").is_file()
+    assert (out / "sweep-base.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "![sweep](sweep-base.png)" in (out / "summary.md").read_text(encoding="utf-8")
+    for run in ("base-0", "base-1"):
+        assert (out / run / "task.yaml").is_file() and (out / run / "robot").is_dir()
+    again = CliRunner().invoke(app, ["plan", str(out / "base-0" / "task.yaml"), "--out", str(tmp_path / "again")])
+    assert again.exit_code == 0, again.output
+    assert (tmp_path / "again" / "plan.csv").read_bytes() == (out / "base-0" / "plan.csv").read_bytes()
+
+
+def test_a_sweep_whose_every_variant_fails_still_writes_its_reports(tmp_path: Path):
+    """Every variant impossible (issue 21: KeyError 'tip_error_max_m'): exit 1, no traceback, the reports written."""
+    result, out = _batch(tmp_path, {**BASE, "sweep": {"parameters": {"needle_radius_m": [0.005, 0.004]}}})
+    assert result.exit_code == 1, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    rows = list(csv.DictReader((out / "summary.csv").open(newline="")))
+    assert [r["category"] for r in rows] == ["geometry", "geometry"]
+    assert (out / "summary.md").is_file() and (out / "junit.xml").read_text(encoding="utf-8").count("<failure") == 2
+    assert (out / "sweep-base.png").is_file()
+
+
+def test_sweep_values_in_the_wrong_unit_are_refused_naming_the_key(tmp_path: Path):
+    """needle_radius_m: [6, 8, 10] (millimetres) exits 2 at `suture check`, naming the key and the likely unit."""
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump({**BASE, "sweep": {"parameters": {"needle_radius_m": [6, 8, 10]}}}),
+                                     encoding="utf-8")
+    result = CliRunner().invoke(app, ["check", str(tmp_path / "s.yaml")])
+    assert result.exit_code == 2
+    assert ("sweep.parameters.needle_radius_m: 6 read in metres is 6000 mm; millimetres? 0.006"
+            in " ".join(result.output.split()))

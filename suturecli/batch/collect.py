@@ -30,6 +30,7 @@ class Item(NamedTuple):
     entry: Entry
     job: Job | None
     outcome: Outcome | None
+    variant_files: tuple[str, RobotFiles] | None = None  # a sweep variant's task YAML and robot (kept in DIR/<run>/)
 
 
 def _has_magic(pattern: str) -> bool:
@@ -100,9 +101,9 @@ def _invalid(entry: Entry, message: str) -> Item:
     return Item(entry, None, error_outcome(message, INVALID))
 
 
-def _impossible(entry: Entry, message: str) -> Item:
+def _impossible(entry: Entry, message: str, files: tuple[str, RobotFiles]) -> Item:
     """A sweep variant the task's own checks refuse: the sweep reached a corner that cannot be done."""
-    return Item(entry, None, Outcome(status="failed", message=" ".join(message.split()), category="geometry"))
+    return Item(entry, None, Outcome(status="failed", message=" ".join(message.split()), category="geometry"), files)
 
 
 def _file_items(path: Path, command: str, figures: bool) -> list[Item]:
@@ -136,13 +137,14 @@ def _file_items(path: Path, command: str, figures: bool) -> list[Item]:
     for v in variants:
         vname = variant_name(name, v.index, len(variants))
         ventry = Entry(run=vname, task=name, file=str(path), variant=v.index, values=v.values)
+        files = (job_text(v.data, vname, robot), robot)
         try:
             task_from_mapping(v.data, f"{path} variant {v.index}", default_name=vname)
         except TaskError as exc:  # an impossible corner of the sweep is a row, not a crash
-            items.append(_impossible(ventry, "; ".join(exc.lines())))
+            items.append(_impossible(ventry, "; ".join(exc.lines()), files))
             continue
-        job = Job(ventry, command, job_text(v.data, vname, robot), robot, figures)
-        items.append(Item(ventry, job, None))
+        job = Job(ventry, command, files[0], robot, figures)
+        items.append(Item(ventry, job, None, files))
     return items
 
 
@@ -159,7 +161,7 @@ def _unique_runs(items: list[Item]) -> list[Item]:
         if run != item.entry.run:
             entry = replace(item.entry, run=run)
             job = replace(item.job, entry=entry) if item.job else None
-            item = Item(entry, job, item.outcome)
+            item = Item(entry, job, item.outcome, item.variant_files)
         out.append(item)
     return out
 

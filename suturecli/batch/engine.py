@@ -13,7 +13,7 @@ from ..errors import TaskError
 from .collect import Item, collect_items, resolve_task_files
 from .cost import longest_first
 from .folders import prepare_run_folder, write_outcome
-from .records import Entry, Job, Outcome
+from .records import ROBOT_DIR, TASK_FILE, Entry, Job, Outcome, RobotFiles
 from .reports import Record, summary_csv_text, summary_md_text, timings_csv_text, write_junit
 from .runners import open_runner, run_dask, run_local
 
@@ -79,15 +79,28 @@ def _sweep_figures(records: list[Record], out: Path) -> list[str]:
 
 
 def write_reports(result: BatchResult, out: Path, options: BatchOptions) -> None:
-    """summary.csv, timings.csv, summary.md, the sweep figures and (if asked) the JUnit file."""
+    """summary.csv, timings.csv, summary.md, the sweep figures and (if asked) the JUnit file: the reports are
+    written whatever mix of rows came back, and a figure that cannot be drawn is named in summary.md."""
     (out / "summary.csv").write_text(summary_csv_text(result.records), encoding="utf-8")
     (out / "timings.csv").write_text(timings_csv_text(result.records), encoding="utf-8")
-    figures = _sweep_figures(result.records, out)
+    try:
+        figures = _sweep_figures(result.records, out)
+    except Exception as exc:  # noqa: BLE001  a figure must not cost the batch its reports
+        figures = [f"(sweep figure not drawn: {type(exc).__name__}: {exc})"]
     md = summary_md_text(result.records, options.command, result.where, result.wall_s, figures)
     (out / "summary.md").write_text(md, encoding="utf-8")
     if options.junit is not None:
         options.junit.parent.mkdir(parents=True, exist_ok=True)
         write_junit(options.junit, result.records, options.command)
+
+
+def keep_variant_task(folder: Path, task_text: str, robot: RobotFiles) -> None:
+    """DIR/<run>/task.yaml, the variant's expanded task, with the robot files it names beside it (robot/):
+    `suture plan DIR/<run>/task.yaml` plans exactly what the batch planned."""
+    (folder / ROBOT_DIR).mkdir(parents=True, exist_ok=True)
+    (folder / ROBOT_DIR / robot.yaml_name).write_text(robot.yaml_text, encoding="utf-8")
+    (folder / ROBOT_DIR / robot.urdf_name).write_text(robot.urdf_text, encoding="utf-8")
+    (folder / TASK_FILE).write_text(task_text, encoding="utf-8")
 
 
 def _execute_items(
@@ -137,6 +150,9 @@ def run_batch(
         except OSError as exc:
             raise TaskError(f"--out: cannot create output folder {out} ({exc.strerror})") from None
         items = collect_items(files, options.command, options.figures)
+        for item in items:
+            if item.variant_files is not None:
+                keep_variant_task(out / item.entry.run, *item.variant_files)
         if on_start is not None:
             on_start(len(items))
         done = _execute_items(items, out, options, runner, on_done)

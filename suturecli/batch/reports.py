@@ -118,7 +118,7 @@ def summary_md_text(records: list[Record], command: str, where: str, wall_s: flo
                  _md_escape(r.outcome.message)]
         lines.append("| " + " | ".join(cells) + " |")
     for fig in figures or []:
-        lines += ["", f"![sweep]({fig})"]
+        lines += ["", fig if fig.startswith("(") else f"![sweep]({fig})"]  # "(...)": a figure that was not drawn
     return "\n".join(lines) + "\n"
 
 

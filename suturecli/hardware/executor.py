@@ -59,10 +59,12 @@ def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, 
              route: Route, scheduling: str = "") -> str:
     """The text shown before asking for confirmation."""
     far = float(np.max(np.abs(q_now[:6] - program.q_start[:6])))
+    recovering = route.description.startswith("none")  # a recovery starts where the robot stands, in the body
+    span = "from where the robot stands back out to the dock pose" if recovering else "from dock pose to dock pose"
     lines = [
         (
             f"task {plan.loaded.name}: {len(plan.loaded.task.stitches)} stitch(es), {program.duration_s:.2f} s of "
-            f"motion from dock pose to dock pose, {len(program.pvt_t)} PVT points of {program.pvt_dt[0] * 1e3:.1f} ms"
+            f"motion {span}, {len(program.pvt_t)} PVT points of {program.pvt_dt[0] * 1e3:.1f} ms"
         ),
         f"robot {ep.host} (listen node :{ep.tm_port}, Modbus :{ep.modbus_port}); servos {ep.servo}",
         "dock pose q1..q6 [deg]: " + ", ".join(f"{v:.2f}" for v in np.degrees(program.q_start[:6])),
@@ -70,7 +72,7 @@ def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, 
             f"approach ({route.description}, outside the body): {math.degrees(far):.1f} deg largest joint move at "
             f"{speed_fraction * 100:.0f} % speed"
             if far > AT_START_RAD
-            else "approach: already at the dock pose"
+            else f"approach: {route.description}" if recovering else "approach: already at the dock pose"
         ),
         f"peak joint speed {np.max(np.abs(program.pvt_qd) / plan.robot.limits.velocity[:6]) * 100:.0f} % of the TM limit",
     ]

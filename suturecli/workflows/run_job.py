@@ -10,8 +10,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .output_folder import output_dir
-
 
 def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
     """A run's summary.json: the measured motion against the plan, acceptance, and how it stopped."""
@@ -50,8 +48,9 @@ def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
     return summary
 
 
-def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any] | None:
-    """The recovery plan and program from the robot's measured pose, None if the instrument is already out.
+def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any, Any] | None:
+    """The recovery plan, program and where on the plan it starts (planning.recovery.Located) from the
+    robot's measured pose; None if the instrument is already out.
 
     Raises HardwareError (exit 3, nothing moved) when the pose is not on the plan within 1 mm.
     """
@@ -73,32 +72,48 @@ def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any] | None:
             f"{where.rcm_error_m * 1e3:.2f} mm (trocar) from the plan, more than {MATCH_M * 1e3:g} mm; nothing was moved"
         )
     rec = recovery_plan(plan, kin, q_now, where.index)
-    return rec, build_program(rec)
+    return rec, build_program(rec), where
 
 
-def with_earlier_run(path: Path, recovery: dict[str, Any]) -> dict[str, Any]:
-    """The earlier run's summary.json (kept as it was) with this recovery under the key `recover`."""
-    import json
+def enforced_text(plan: Any, recovery: Any | None = None) -> str:
+    """The limits the supervisor enforces, the robot file and the calibration in use (shown before moving)."""
+    from ..hardware.supervisor import RECOVERY_MARGIN_M
+    from .provenance import calibration_applied
 
-    try:
-        earlier = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        earlier = {"task": recovery["task"], "command": "run"}
-    return {**earlier, "recover": recovery}
+    lim = plan.loaded.task.run.limits
+    lines = [(
+        f"limits enforced (run.limits): RCM {lim.rcm_error_m * 1e3:g} mm, tip {lim.tip_error_m * 1e3:g} mm, tracking "
+        f"{lim.tracking_error_rad * 1e3:g} mrad, feedback age {lim.feedback_age_s * 1e3:g} ms; a joint not following "
+        f"its command stops the run; acceptance RCM {lim.accept_rcm_error_m * 1e3:g} mm, tip "
+        f"{lim.accept_tip_error_m * 1e3:g} mm"
+    )]
+    if recovery is not None:
+        lines.append(
+            f"recovery: starts in the body where the robot stands ({recovery.rcm_error_m * 1e3:.3f} mm from the "
+            f"trocar, {recovery.tip_error_m * 1e3:.3f} mm from the plan); its errors may grow at most "
+            f"{RECOVERY_MARGIN_M * 1e3:g} mm past the smallest so far, tightening to run.limits")
+    cal = calibration_applied(plan.robot)
+    values = ", ".join(f"{k} {cal[k]}" for k in ("adapter_length_m", "jaw_tip_offset_m", "servo_zero_counts")
+                       if cal[k] is not None)
+    lines.append(f"robot file {cal['file']}; calibration {cal['date_utc'] or 'never written by suture calibrate'}"
+                 + (f" ({values})" if values else ""))
+    return "\n".join(lines)
 
 
-def write_refused(folder: Path, loaded: Any, exc: Any, recover: bool) -> None:
+def write_refused(folder: Path, loaded: Any, exc: Any, recover: bool, prov: dict[str, Any]) -> None:
     """summary.json and infeasible.png of a run that could not start (nothing moved; run.csv untouched).
 
     A refused recovery keeps the stopped run's summary and adds its own under `recover`."""
     from ..files.writers import write_summary
     from ..reports.infeasible import infeasible_summary, write_infeasible
+    from .run_record import make_folder, with_recovery
 
+    make_folder(folder)
     if not recover:
-        write_infeasible(folder, loaded, exc, "run")
+        write_infeasible(folder, loaded, exc, "run", extra=prov)
         return
-    summary = infeasible_summary(loaded, exc, "run")
-    write_summary(folder / "summary.json", with_earlier_run(folder / "summary.json", summary))
+    summary = infeasible_summary(loaded, exc, "run", prov)
+    write_summary(folder / "summary.json", with_recovery(folder, loaded.name, summary))
 
 
 def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
@@ -107,65 +122,97 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json and the figures.
 
     Returns the summary (`ok` false: completed outside the acceptance limits), or None when `recover` finds
-    nothing to recover; raises InfeasibleError (nothing moved), TaskError or HardwareError (a safety stop,
-    after the files are written).
+    nothing to recover (nothing moved, no file changed); raises InfeasibleError (nothing moved), TaskError
+    or HardwareError (a safety stop, after the files are written).
     """
     from ..errors import HardwareError, InfeasibleError, TaskError
     from ..files.writers import RowWriter, write_summary
     from ..hardware.executor import LOG_HEADER, Endpoints, execute
     from ..hardware.program import build_program
     from ..hardware.servo import check_servo_spec
+    from ..hardware.supervisor import JointFollow, RecoverySupervisor
     from ..planning.planner import plan_task
     from ..spec.task_file import load_task
+    from .provenance import loaded_robot, provenance_fields, utc_now
+    from .run_record import ContinuedLog, check_recoverable, make_folder, run_folder, with_recovery
 
+    started = utc_now()
     loaded = load_task(task_path)
+    folder = run_folder(out, loaded.name, recover)
     try:
         plan = plan_task(loaded)
         program = build_program(plan)  # TM and servo limits: refused before any connection
     except InfeasibleError as exc:
-        write_refused(output_dir(out, loaded.name, "run"), loaded, exc, recover)
+        write_refused(folder, loaded, exc, recover, provenance_fields(task_path, loaded_robot(loaded), started))
         raise
+    prov = provenance_fields(task_path, plan.robot, started)
     tm = plan.robot.config.tm
     ep = Endpoints(robot, tm_port or tm.listen_port, modbus_port or tm.modbus_port,
                    servo or f"{robot}:{plan.robot.config.servo.port}")
     check_servo_spec(ep.servo)
-    folder = output_dir(out, loaded.name, "run")
+    supervisor = None
+    where = None
     if recover:
         recovered = recovery_from_pose(plan, ep)
         if recovered is None:
-            say("the instrument is outside the body: nothing to recover")
+            say("the instrument is outside the body: nothing to recover; nothing was moved and no file was changed")
             return None
-        plan, program = recovered
-
+        check_recoverable(folder)
+        original, (plan, program, where) = plan, recovered
+        supervisor = RecoverySupervisor(plan.loaded.task.run.limits, where.rcm_error_m, where.tip_error_m,
+                                        JointFollow(plan.t, plan.q))
+    make_folder(folder)
     try:
-        log = RowWriter(folder / "run.csv", LOG_HEADER, append=recover)
+        log = ContinuedLog(folder / "run.csv", LOG_HEADER) if recover else RowWriter(folder / "run.csv", LOG_HEADER)
     except OSError as exc:
         raise TaskError(f"--out: cannot write {folder / 'run.csv'} ({exc.strerror})") from None
     except ValueError as exc:  # an older run.csv with other columns: start a new one beside it
         raise TaskError(f"--out: {exc}; use another --out folder") from None
+    text = enforced_text(plan, where)
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         with log:
-            outcome = execute(plan, program, ep, log, confirm, recovering=recover)
+            outcome = execute(plan, program, ep, log, lambda desc: confirm(f"{desc}\n{text}"), recovering=recover,
+                              supervisor=supervisor)
     except InfeasibleError as exc:  # no safe approach to the dock pose: nothing moved
-        write_refused(folder, loaded, exc, recover)
+        write_refused(folder, loaded, exc, recover, prov)
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
-    summary = run_summary(plan, outcome, ep)
-    write_summary(folder / "summary.json", with_earlier_run(folder / "summary.json", summary) if recover else summary)
-    if len(outcome.path_t) >= 2 and not recover:
-        from ..figures.run_figures import run_figures
+    summary = {**run_summary(plan, outcome, ep), **prov}
+    if recover:
+        summary["recover_start_t_s"] = log.first_t_s
+        record = with_recovery(folder, loaded.name, summary)
+        write_summary(folder / "summary.json", record)
+        _redraw(folder, original, record)
+    else:
+        write_summary(folder / "summary.json", summary)
+        if len(outcome.path_t) >= 2:
+            from ..figures.run_figures import run_figures
 
-        run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error, outcome.in_body,
-                    folder)
+            run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error,
+                        outcome.in_body, folder)
     summary["out_dir"] = str(folder)
     if outcome.breach is not None:
         b = outcome.breach
+        head = "manual retraction needed: the recovery stopped" if recover else "safety stop"
         raise HardwareError(
-            f"safety stop at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): {b.detail}"
+            f"{head} at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): {b.detail}"
         )
     return summary
+
+
+def _redraw(folder: Path, plan: Any, record: dict[str, Any]) -> None:
+    """The run's figures over the whole record, the stop and every recovery marked."""
+    from .run_record import redraw_record
+
+    marks: list[tuple[float, str]] = []
+    if record.get("stop_time_s") is not None:
+        marks.append((float(record["stop_time_s"]), f"stop: {record.get('stop_cause')}"))
+    for k, rec in enumerate([*record.get("earlier_recoveries", []), record["recover"]]):
+        if rec.get("recover_start_t_s") is not None:
+            marks.append((float(rec["recover_start_t_s"]), f"recovery {k + 1}"))
+    redraw_record(folder, plan.loaded, plan.robot, marks)
 
 
 def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
