@@ -96,6 +96,7 @@ class InfeasibleError(SutureError):
         self.where = where or Where()
         self.remedy = remedy
         self.q = q
+        self.remedy_search: dict[str, Any] | None = None  # planning.remedies: what was tried, how long it took
 
     def locate(self, **where: Any) -> InfeasibleError:
         """Add what an outer caller knows (segment, stitch, times, ...) where the raiser did not; returns self."""
@@ -107,9 +108,12 @@ class InfeasibleError(SutureError):
 
     def record(self) -> dict[str, Any]:
         """The summary.json keys of an infeasible result."""
-        return {"ok": False, "infeasible": True, "infeasible_category": self.category,
-                "infeasible_message": self.message, "infeasible_remedy": self.remedy,
-                "infeasible_where": self.where.as_dict(), "failures": [self.lines()[0]]}
+        record = {"ok": False, "infeasible": True, "infeasible_category": self.category,
+                  "infeasible_message": self.message, "infeasible_remedy": self.remedy,
+                  "infeasible_where": self.where.as_dict(), "failures": [self.lines()[0]]}
+        if self.remedy_search is not None:
+            record["infeasible_remedy_search"] = self.remedy_search
+        return record
 
 
 class LimitsExceeded(SutureError):

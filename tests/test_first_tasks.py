@@ -67,7 +67,7 @@ def test_millimetres_are_not_blamed_on_the_trocar_height():
 @pytest.mark.parametrize(("name", "category", "needle"), [
     ("trocar-too-high", "reach", "trocar: 1.570 m from the arm's shoulder"),
     ("trocar-far-from-stitch", "reach", "stitches[0]: its needle is 0.488 m from the trocar"),
-    ("wrist-limit", "wrist_limit", "move the trocar or change needle.grasp_deg"),
+    ("wrist-limit", "wrist_limit", "no simple change fixes it: the wrist's travel (+-80 deg) binds; tried"),
 ])
 def test_an_infeasible_first_task_exits_1_with_its_category_and_remedy(name, category, needle):
     """A well-formed task the robot cannot do exits 1 in one line: category, where and what to change."""

@@ -55,7 +55,11 @@ def test_wrist_limit_exits_1_with_summary_and_figure(tmp_path):
     w = s["infeasible_where"]
     assert (w["segment"], w["stitch"], w["waypoint"], w["waypoints"]) == ("stitch 1", 1, 0, 400)
     assert "wrist_yaw needs -89.8 deg" in s["infeasible_message"]
-    assert s["infeasible_remedy"] == "move the trocar or change needle.grasp_deg"
+    # neither remedy it used to print works (issue 21): the search tried both and says what binds
+    assert s["infeasible_remedy"].startswith("no simple change fixes it: the wrist's travel (+-80 deg) binds")
+    search = s["infeasible_remedy_search"]
+    assert search["found"] is None and 1 <= search["replans"] <= 8
+    assert any("grasp_deg" in t for t in search["tried"]) and any("trocar" in t for t in search["tried"])
     assert len(w["point_m"]) == 3 and s["figure"] == "infeasible.png"
     assert (tmp_path / "out" / "infeasible.png").read_bytes()[:8] == PNG
     assert not (tmp_path / "out" / "plan.csv").exists()
@@ -76,7 +80,12 @@ def test_too_fast_names_the_time_and_the_duration_needed(tmp_path):
     result, s = _plan(path, tmp_path / "out")
     assert result.exit_code == 1 and s["infeasible_category"] == "speed"
     assert s["infeasible_where"]["time_s"] > 0.0 and s["infeasible_where"]["segment"] == "stitch 1"
-    assert s["infeasible_remedy"].startswith("set motion.stitch_duration_s to at least")
+    # the remedy was tried before it was printed, and the value it names does plan
+    assert s["infeasible_remedy"].endswith("(checked: the task plans with it)")
+    value = float(s["infeasible_remedy"].removeprefix("set motion.stitch_duration_s to ").split()[0])
+    again = _variant(tmp_path, "fast-fixed", motion={"stitch_duration_s": value})
+    fixed, s2 = _plan(again, tmp_path / "fixed")
+    assert fixed.exit_code in (0, 1) and not s2.get("infeasible"), s2.get("infeasible_message")
 
 
 @pytest.mark.parametrize(("sections", "category", "needle"), [
@@ -110,3 +119,26 @@ def test_malformed_input_still_writes_nothing(tmp_path):
     """A typo exits 2 and leaves no folder (infeasible is not malformed)."""
     result = runner.invoke(app, ["plan", str(FIRST / "typos.yaml"), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and not (tmp_path / "o").exists()
+
+
+def test_a_branch_flip_is_reported_as_one_not_as_a_duration():
+    """A joint that turns by a full turn between two waypoints (a branch flip) is named as that, with no
+    duration to set (issue 21: a joint_6 flip asked for a 1153 s throw)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from suturecli.model.robot import load_robot
+    from suturecli.planning.planner import _check_speed
+
+    robot = load_robot("tm5-700-lnd")
+    q = np.zeros((5, 8))
+    q[3:, 5] = 2.0 * np.pi  # joint_6 flips by 360 deg between waypoints 2 and 3
+    seg = SimpleNamespace(kind="stitch", label="stitch 1", stitch=0, duration_s=6.0, q=q)
+    t = np.linspace(0.0, 0.4, 5)
+    qd = np.gradient(q, t, axis=0)  # 31 rad/s at the flip: far above joint_6's limit
+    with pytest.raises(InfeasibleError) as info:
+        _check_speed([seg], t, q, qd, np.zeros(5, dtype=int), robot)
+    exc = info.value
+    assert exc.category == "speed" and exc.remedy is None
+    assert "joint_6 turns by 360 deg between waypoints 2 and 3 (a branch flip" in exc.message

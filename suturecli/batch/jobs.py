@@ -45,10 +45,10 @@ def _execute(command: str, task_path: Path, out: Path, figures: bool) -> dict[st
     if command == "plan":
         from ..workflows.plan_job import execute_plan
 
-        return execute_plan(task_path, out, figures=figures)
+        return execute_plan(task_path, out, figures=figures, check_remedies=False)  # no search per variant
     from ..workflows.sim_job import execute_sim
 
-    return execute_sim(task_path, out, figures=figures)
+    return execute_sim(task_path, out, figures=figures, check_remedies=False)
 
 
 def _collect_files(out: Path) -> dict[str, bytes]:

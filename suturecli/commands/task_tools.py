@@ -35,7 +35,7 @@ def check(
     Example: suture check my-task.yaml
     """
     from ..model.robot import load_robot
-    from ..planning.planner import plan_task
+    from ..planning.remedies import plan_checked
     from ..spec.task_file import load_task
 
     path = resolve_task_path(task)
@@ -45,7 +45,7 @@ def check(
     if validate_only:
         typer.echo(f"{task}: ok ({what}; valid, not planned)")
         return
-    plan = plan_task(loaded)
+    plan = plan_checked(loaded)  # an infeasible task's remedy is tried before it is printed
     typer.echo(f"{task}: ok ({what}; feasible: {float(plan.t[-1]):.1f} s dock to dock)")
 
 

@@ -92,3 +92,21 @@ def release_fault(ctrl: Any, fault: Fault) -> bool:
         return False
     ctrl._wrist_stuck[fault.joint - 6] = np.nan
     return True
+
+
+def operator_reset(ctrl: Any) -> None:
+    """What the operator does after a stop before a recovery: release the E-stop, clear the controller's error,
+    reset the drives, restart the project into its listen node; frozen tables and garbling end (a stuck joint
+    stays stuck until its duration ends). Call with the emulator running; takes its lock."""
+    with ctrl._lock:
+        ctrl.table.estop = False
+        ctrl.table.project_running = True
+        ctrl.motion.error_code = 0
+        ctrl._frozen = ctrl._frozen_counts = None
+        ctrl.garble = False
+        for d in ctrl.drives:
+            d.fault = False
+        ctrl._refresh_table()
+        if not ctrl.listen_mode:
+            ctrl._enter_node(ctrl._sim_t)
+    ctrl._flush_posts()

@@ -218,6 +218,14 @@ def _check_speed(plan_segs: list[Segment], t: np.ndarray, q: np.ndarray, qd: np.
         seg = plan_segs[int(seg_of[k])]
         key = {"stitch": "motion.stitch_duration_s", "transfer": "motion.transfer_duration_s"}.get(
             seg.kind, "docking.speed_m_s")
+        steps = np.abs(np.diff(seg.q[:, j])) if len(seg.q) > 1 else np.zeros(1)
+        w = int(np.argmax(steps))
+        if steps[w] > math.pi:  # a branch flip: the joint turns by about a full turn between two waypoints
+            raise InfeasibleError(
+                f"{seg.label} at t = {t[k]:.3f} s: {JOINT_NAMES[j]} turns by {math.degrees(steps[w]):.0f} deg between "
+                f"waypoints {w} and {w + 1} (a branch flip of the solution, not a speed a longer duration fixes)",
+                "speed", Where(segment=seg.label, stitch=seg.stitch + 1, waypoint=w, time_s=float(t[k])),
+                None, q[k])
         raise InfeasibleError(
             f"{seg.label} at t = {t[k]:.3f} s: {JOINT_NAMES[j]} needs {math.degrees(abs(qd[k, j])):.1f} deg/s, "
             f"above its {math.degrees(vmax[j]):.0f} deg/s limit by {math.degrees(abs(qd[k, j]) - vmax[j]):.1f} deg/s",

@@ -45,16 +45,18 @@ def plan_summary(plan: Any, kin: Any) -> Any:
     return evaluation._replace(summary=summary)
 
 
-def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True) -> dict[str, Any]:
+def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True,
+                 check_remedies: bool = True) -> dict[str, Any]:
     """Plan a task file and write plan.csv, summary.json and the figures; returns the summary.
 
     Raises TaskError for a malformed task (nothing is written) and InfeasibleError for one that cannot be
-    planned (after writing summary.json with `ok: false` and infeasible.png into the folder).
+    planned (after writing summary.json with `ok: false` and infeasible.png into the folder), its remedy
+    checked by re-planning (planning.remedies; `check_remedies` False: an unchecked remedy is dropped).
     """
     from ..errors import InfeasibleError
     from ..files.writers import plan_csv_header, write_csv, write_summary
     from ..model.kinematics import Kinematics
-    from ..planning.planner import plan_task
+    from ..planning.remedies import plan_checked
     from ..planning.segment import phase_names
     from ..spec.task_file import load_task
     from .provenance import loaded_robot, provenance_fields, utc_now
@@ -62,7 +64,7 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True)
     started = utc_now()
     loaded = load_task(task_path)
     try:
-        plan = plan_task(loaded)
+        plan = plan_checked(loaded, search=check_remedies)
     except InfeasibleError as exc:
         from ..reports.infeasible import write_infeasible
 

@@ -131,7 +131,7 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     from ..hardware.program import build_program
     from ..hardware.servo import check_servo_spec
     from ..hardware.supervisor import JointFollow, RecoverySupervisor
-    from ..planning.planner import plan_task
+    from ..planning.remedies import plan_checked
     from ..spec.task_file import load_task
     from .provenance import loaded_robot, provenance_fields, utc_now
     from .run_record import ContinuedLog, check_recoverable, make_folder, run_folder, with_recovery
@@ -140,7 +140,7 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     loaded = load_task(task_path)
     folder = run_folder(out, loaded.name, recover)
     try:
-        plan = plan_task(loaded)
+        plan = plan_checked(loaded)
         program = build_program(plan)  # TM and servo limits: refused before any connection
     except InfeasibleError as exc:
         write_refused(folder, loaded, exc, recover, provenance_fields(task_path, loaded_robot(loaded), started))

@@ -55,7 +55,7 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     """
     from ..errors import DivergenceError, InfeasibleError, TaskError
     from ..files.writers import write_csv, write_summary
-    from ..planning.planner import plan_task
+    from ..planning.remedies import plan_checked
     from ..sim.config import apply_overrides, resolve_settings
     from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
     from ..sim.runner import run_sim
@@ -66,12 +66,13 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     gui = bool(overrides.pop("gui", False))
     figures = bool(overrides.pop("figures", True))
     progress = overrides.pop("progress", None)
+    check_remedies = bool(overrides.pop("check_remedies", True))
     names = overrides.pop("option_names", None) or {}
     given = {k: v for k, v in names.items() if overrides.get(k) is not None}
     started = utc_now()
     loaded = apply_overrides(load_task(task_path), overrides, given)
     try:
-        plan = plan_task(loaded)
+        plan = plan_checked(loaded, search=check_remedies)
     except InfeasibleError as exc:
         from ..reports.infeasible import write_infeasible
 
