@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
 import shutil
@@ -175,6 +176,12 @@ def test_tip_recovers_the_offset_and_writes_only_that_key(pivot_csv, robot_copy)
     changed = [(a, b) for a, b in zip(before.splitlines(), after.splitlines()) if a != b]
     assert len(changed) == 1 and changed[0][1].lstrip().startswith("jaw_tip_offset_m: [")
     assert np.allclose(load_robot(str(robot_copy)).config.tool.jaw_tip_offset_m, s["jaw_tip_offset_m"], atol=1e-6)
+    # the write is dated in the file (every summary.json records it); a second write replaces the date
+    stamp = load_robot(str(robot_copy)).config.calibrated_utc
+    assert stamp is not None and abs(datetime.datetime.now(datetime.timezone.utc) - datetime.datetime.strptime(
+        stamp, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=datetime.timezone.utc)).total_seconds() < 300
+    assert _run("tip", "--poses", str(pivot_csv), "--write-robot", str(robot_copy)).exit_code == 0
+    assert robot_copy.read_text().count("calibrated_utc:") == 1
 
 
 def test_tip_without_write_robot_writes_nothing(pivot_csv):

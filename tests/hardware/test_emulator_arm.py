@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import numpy as np
@@ -168,10 +169,11 @@ def test_servo_arm_stops_within_its_deceleration_distance(robot, tmp_path, how):
     assert np.abs(data[still, 1] - data[-1, 1]).max() < 1e-5
 
 
-def _stick_run(robot, joint: int, pvt, wrist_moves: bool = False):
-    """Run a PVT on an emulator with stick:joint@0.3; return (emulator, Modbus samples (t, q6), servo samples)."""
+def _stick_run(robot, joint: int, pvt, wrist_moves: bool = False, duration_s: float | None = None):
+    """Run a PVT on an emulator with stick:joint@0.3[:duration]; return (emulator, Modbus samples (t, q6), servo
+    samples)."""
     q, qd, dt = pvt
-    emu = Emulator(robot, faults=[Fault("stick", 0.3, joint)])
+    emu = Emulator(robot, faults=[Fault("stick", 0.3, joint, duration_s)])
     emu.start()
     samples, discs = [], []
     try:
@@ -220,3 +222,31 @@ def test_stick_freezes_a_wrist_joint_through_the_discs(robot):
     after = np.array([w for t, w in wrist if t > t_fault + 0.01])
     assert len(after) > 20
     assert np.ptp(after[:, 0]) == 0.0 and np.ptp(after[:, 1]) > 0.05
+
+
+def test_stick_for_a_duration_lets_the_joint_go_again(robot):
+    """stick:2@0.3:0.4 (parsed from its text): J2 stays put for 0.4 s, then follows its command again."""
+    from suturecli.emulator.faults import parse_fault
+
+    assert parse_fault("stick:2@0.3:0.4") == Fault("stick", 0.3, 2, 0.4)
+    emu, samples, _ = _stick_run(robot, 2, slow_pvt(1.5), duration_s=0.4)
+    t_fault = next(t for t, e in emu.events if e == "fault stick joint 2")
+    t_free = next(t for t, e in emu.events if e == "release stick joint 2")
+    assert t_free == pytest.approx(t_fault + 0.4, abs=0.02)
+    held = [q[1] for t, q in samples if t_fault + 0.02 < t < t_free - 0.02]
+    freed = [q[1] for t, q in samples if t > t_free + 0.05]
+    assert len(held) > 5 and len(set(held)) == 1  # stuck
+    assert len(freed) > 5 and min(freed) < held[0] - 1e-4  # moving again (toward -0.15 rad)
+
+
+@pytest.mark.parametrize(("text", "needle"), [
+    ("estop@1:2", "only stick:J@SECONDS:DURATION takes a duration"),
+    ("stick:2@1:x", "'x' in 'stick:2@1:x' is not a number of seconds"),
+    ("stick:2@1:-1", "duration '-1' must be >= 0 s"),
+])
+def test_bad_stick_durations_are_one_line_task_errors(text, needle):
+    from suturecli.emulator.faults import parse_fault
+    from suturecli.errors import TaskError
+
+    with pytest.raises(TaskError, match=re.escape(needle)):
+        parse_fault(text)
