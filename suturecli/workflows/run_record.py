@@ -120,6 +120,9 @@ def earlier_run(folder: Path, task: str) -> dict[str, Any]:
     if earlier is not None:
         return earlier
     last = _last_t(folder / "run.csv")
+    if last is None:  # a recovery into a folder without the stopped run's record (another --out)
+        return {"task": task, "command": "run", "ok": False, "completed": False, "failures": [],
+                "stop_cause": None, "stop_detail": "no record of the stopped run in this folder", "stop_time_s": None}
     return {"task": task, "command": "run", "ok": False, "completed": False, "failures": [
         "stopped: the run left no summary.json (its process ended without one)"], "stop_cause": "no_summary",
         "stop_detail": "the run left no summary.json (its process ended without one)", "stop_time_s": last}

@@ -84,9 +84,17 @@ def test_a_stop_mid_throw_then_recover_backs_out_along_the_plan(robot, fast_plan
     stop_row = int(np.argmax(report.in_body))  # the record enters the body once, and leaves it at the end
     assert report.in_body[stop_row:].any() and not report.in_body[-1]
     assert_body_rule(report, default_plan.loaded.task.docking.cannula_m)
-    log = np.genfromtxt(tmp_path / "suture-out" / "single-stitch" / "run" / "run.csv", delimiter=",", names=True,
-                        dtype=None, encoding="utf-8")
+    folder = tmp_path / "suture-out" / "single-stitch" / "run"
+    log = np.genfromtxt(folder / "run.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
     assert "suture" in set(log["phase"]) and log["phase"][-1] == "recover"  # one log, recovery appended
+    assert np.all(np.diff(log["t_s"].astype(float)) >= 0.0)  # t_s continues through the recovery
+    record = json.loads((folder / "summary.json").read_text())
+    # the stopped run stays what it was; the recovery is added under `recover`
+    assert record["ok"] is False and record["completed"] is False and record["stop_cause"] == "link"
+    assert record["stop_time_s"] is not None and record["recover"]["completed"] is True
+    assert record["recover"]["recover_start_t_s"] > float(log["t_s"][log["phase"] == "suture"][-1])
+    assert (folder / "run_joints.png").is_file() and (folder / "run_errors.png").is_file()
+    assert not (tmp_path / "suture-out" / "single-stitch" / "run-2").exists()  # nothing outside the run's folder
 
 
 def test_no_safe_approach_is_refused_before_any_motion(robot, tmp_path):
@@ -128,9 +136,19 @@ def test_off_the_plan_inside_the_body_needs_manual_retraction(robot, default_pla
 
 
 def test_recover_with_the_instrument_outside_does_nothing(robot, default_plan, tmp_path):
-    """--recover at the dock pose: nothing to back out, exit 0, nothing moves."""
+    """--recover at the dock pose: nothing to back out, exit 0, nothing moves, no file is created or changed
+    (an earlier completed run's folder stays byte for byte as it was)."""
+    done = tmp_path / "done"
+    done.mkdir()
+    (done / "summary.json").write_text('{"completed": true, "ok": true}')
+    (done / "run.csv").write_text("t_s\n0\n")
+    before = {p.name: p.read_bytes() for p in done.iterdir()}
     with Emulator(robot) as emu:
         emu.set_joints_rad(default_plan.q[0])
         result = runner.invoke(app, _args(emu, tmp_path / "out", "--recover"))
+        again = runner.invoke(app, _args(emu, done, "--recover"))
         assert emu.motion.started == []
     assert result.exit_code == 0 and "nothing to recover" in result.stdout
+    assert again.exit_code == 0 and "no file was changed" in again.stdout
+    assert not (tmp_path / "out").exists()
+    assert {p.name: p.read_bytes() for p in done.iterdir()} == before

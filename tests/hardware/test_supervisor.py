@@ -298,3 +298,20 @@ def test_joint_follow_rule_on_synthetic_motion():
     first = next(b for b in found if b is not None)
     assert first.cause == "joint_stuck" and first.detail.startswith("joint_2 stopped following its command")
     assert "commanded 2.9 deg/s, measured 0.0" in first.detail
+
+
+def test_a_recovery_starts_from_the_measured_error_and_tightens_to_the_run_limits():
+    """A recovery found 0.555 mm off the trocar (past the 0.5 mm limit, issue 21): its first samples pass; the
+    error may not grow past the smallest so far + 0.2 mm; once back under the run's limit that limit applies."""
+    from suturecli.hardware.supervisor import RECOVERY_MARGIN_M, RecoverySupervisor
+
+    lim = RunLimits()
+    sup = RecoverySupervisor(lim, start_rcm_m=0.555e-3, start_tip_m=0.0)
+    assert sup.check(_fb(rcm_error_m=0.555e-3, in_body=True), on_path=True) is None
+    assert sup.check(_fb(rcm_error_m=0.7e-3, in_body=True), on_path=True) is None  # within 0.555 + 0.2 mm
+    b = sup.check(_fb(rcm_error_m=0.555e-3 + RECOVERY_MARGIN_M + 1e-5, in_body=True), on_path=True)
+    assert b.cause == "rcm" and "the recovery's limit (smallest so far + 0.2 mm)" in b.detail
+    sup = RecoverySupervisor(lim, start_rcm_m=0.555e-3, start_tip_m=0.0)
+    assert sup.check(_fb(rcm_error_m=0.1e-3, in_body=True), on_path=True) is None  # back on the plan
+    b = sup.check(_fb(rcm_error_m=0.51e-3, in_body=True), on_path=True)  # the run's own limit again
+    assert b.cause == "rcm" and b.detail.endswith("> run.limits.rcm_error_m 0.500 mm")
