@@ -68,7 +68,7 @@ def test_dask_cluster_gives_the_same_numbers_as_the_local_pool(tmp_path: Path) -
     tasks = tmp_path / "tasks"
     tasks.mkdir()
     write_task(tasks, "ok", robot=private_robot(tmp_path / "robot"))
-    write_task(tasks, "tight", acceptance={"tip_error_m": 1.0e-12, "rcm_error_m": 1.0e-3})
+    write_task(tasks, "tight", acceptance={"tip_error_m": 1.0e-12, "rcm_error_m": 1.0e-4})
     write_task(tasks, "invalid", needle={"radius": 0.005})
     write_task(tasks, "swept", sweep={"mode": "random", "samples": 2, "seed": 5,
                                       "parameters": {"tissue_tilt_y_deg": {"min": -10.0, "max": 10.0}}})
