@@ -54,7 +54,7 @@ def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any, Any] | None:
 
     Raises HardwareError (exit 3, nothing moved) when the pose is not on the plan within 1 mm.
     """
-    from ..errors import HardwareError
+    from ..errors import HardwareError, InfeasibleError
     from ..hardware.executor import measure_pose
     from ..hardware.program import build_program
     from ..model.kinematics import Kinematics
@@ -71,8 +71,12 @@ def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any, Any] | None:
             f"manual retraction needed: the robot's pose is {where.tip_error_m * 1e3:.2f} mm (needle tip) and "
             f"{where.rcm_error_m * 1e3:.2f} mm (trocar) from the plan, more than {MATCH_M * 1e3:g} mm; nothing was moved"
         )
-    rec = recovery_plan(plan, kin, q_now, where.index)
-    return rec, build_program(rec), where
+    try:
+        rec = recovery_plan(plan, kin, q_now, where.index)
+        return rec, build_program(rec), where
+    except InfeasibleError as exc:  # no way back along the plan within the robot's limits
+        raise HardwareError(f"manual retraction needed: the way back out along the plan cannot be executed "
+                            f"({exc}); nothing was moved") from None
 
 
 def enforced_text(plan: Any, recovery: Any | None = None) -> str:
