@@ -112,7 +112,7 @@ def _with_remedy(exc: InfeasibleError, remedy: str) -> InfeasibleError:
 
 
 def unchecked(exc: InfeasibleError) -> InfeasibleError:
-    """`exc` without a remedy that was not tried (batch variants do not search); it names the constraint."""
+    """`exc` without a remedy that was not tried (batch variants and port candidates do not search)."""
     if not _candidates_possible(exc):
         return exc
     return _with_remedy(exc, None)  # type: ignore[arg-type]

@@ -39,15 +39,16 @@ def kinematics_for(loaded: LoadedTask) -> Kinematics:
 
 def execute_port(task_path: Path) -> dict[str, Any]:
     """Plan the task file and return its plan summary (`ok` exactly as `suture plan` judges it) with the
-    port margins (`analysis.margins`) under `port`; writes nothing. InfeasibleError as `plan_task` raises it."""
+    port margins (`analysis.margins`) under `port`; writes nothing. InfeasibleError as `plan_task` raises it,
+    without an untried remedy."""
     from ..analysis.margins import port_margins
-    from ..planning.planner import plan_task
+    from ..planning.remedies import plan_checked
     from ..spec.task_file import load_task
     from .plan_job import plan_summary
 
     loaded = load_task(task_path)
     kin = kinematics_for(loaded)
-    plan = plan_task(loaded, kin)
+    plan = plan_checked(loaded, kin, search=False)  # a candidate prints no untried remedy (the map is the search)
     summary = plan_summary(plan, kin).summary
     summary.pop("throws", None)
     summary["port"] = port_margins(plan, kin, summary)
