@@ -10,10 +10,13 @@ from ..spec.task import RunLimits
 from .tm_state import TmStatus
 
 # A joint "stops following" when, over at least FOLLOW_WINDOW_S of the path, the plan moved it by more than
-# FOLLOW_MIN_RAD (well above the feedback's resolution) and it moved by less than FOLLOW_RATIO of that. The
-# plan time comes from all the measured joints (ProgressTracker), so the others carry it while one sticks:
-# the stuck joint is named before the RCM or tip error it causes reaches its limit.
+# FOLLOW_MIN_RAD (well above the feedback's resolution) and it moved by less than FOLLOW_RATIO of that, while
+# another joint the plan moved that much did follow (at least FOLLOW_OK of its command). The plan time comes
+# from all the measured joints (ProgressTracker), so the others carry it while one sticks: the stuck joint is
+# named before the RCM or tip error it causes reaches its limit. A whole arm that lags (the start of the
+# motion, a controller slower than the assumed pace) is no stuck joint: every joint lags alike.
 FOLLOW_WINDOW_S = 0.1
+FOLLOW_OK = 0.5
 # 25 um at the 0.5 m lever of joints 2 and 3; the wrist's (from the disc encoders, 0.4 mrad a count) 5 counts
 FOLLOW_MIN_RAD = np.array([5e-5] * 6 + [2e-3] * 2)
 FOLLOW_RATIO = 0.2
@@ -68,13 +71,15 @@ class JointFollow:
             return None
         cmd = self._planned(plan_s) - self._planned(s0)
         meas = q - q0
-        stuck = (np.abs(cmd) > FOLLOW_MIN_RAD[: len(cmd)]) & (meas * np.sign(cmd) < FOLLOW_RATIO * np.abs(cmd))
-        if not stuck.any():
+        moved = np.abs(cmd) > FOLLOW_MIN_RAD[: len(cmd)]
+        followed = meas * np.sign(cmd) / np.where(moved, np.abs(cmd), 1.0)  # fraction of its command (moved ones)
+        stuck = moved & (followed < FOLLOW_RATIO)
+        if not stuck.any() or not (moved & (followed >= FOLLOW_OK)).any():
             return None
         j = int(np.argmax(np.where(stuck, np.abs(cmd), 0.0)))
         dt = t_s - t0
         return Breach("joint_stuck", f"joint_{j + 1} stopped following its command: commanded "
-                                     f"{np.degrees(cmd[j]) / dt:.1f} deg/s, measured {np.degrees(meas[j]) / dt:.1f} "
+                                     f"{np.degrees(cmd[j]) / dt:.2f} deg/s, measured {np.degrees(meas[j]) / dt:.2f} "
                                      f"for {dt:.2f} s")
 
 

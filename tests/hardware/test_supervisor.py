@@ -283,21 +283,25 @@ def test_a_stuck_joint_is_named_before_the_rcm_error_it_causes(plan, program, tm
 
 
 def test_joint_follow_rule_on_synthetic_motion():
-    """The per-joint rule: a joint the plan moves 5 mrad in 0.1 s that moves under 20 % of it is named; one that
-    follows, or one the plan holds still, is not."""
+    """The per-joint rule: joint_2 planned at 50 mrad/s that stays put while joint_1 follows is named; joints
+    that follow are not, nor a whole arm that lags (all joints still: the start of a motion, a slow controller)."""
     from suturecli.hardware.supervisor import JointFollow
 
     t = np.linspace(0.0, 1.0, 1001)
     q = np.zeros((1001, 8))
+    q[:, 0] = 0.03 * t  # joint_1 planned at 30 mrad/s
     q[:, 1] = 0.05 * t  # joint_2 planned at 50 mrad/s
+    times = np.arange(0.0, 0.5, 0.01)
+    rows = np.rint(times * 1000).astype(int)  # the plan sample at each time
     follow = JointFollow(t, q)
-    assert all(follow.check(s, s, q[int(s * 1000)]) is None for s in np.arange(0.0, 0.5, 0.01))  # following
+    assert all(follow.check(s, s, q[k]) is None for s, k in zip(times, rows))  # following
+    lagging = JointFollow(t, q)
+    assert all(lagging.check(s, s, q[0]) is None for s in times)  # the whole arm behind its plan time
     stuck = JointFollow(t, q)
-    held = q[0].copy()
-    found = [stuck.check(s, s, held) for s in np.arange(0.0, 0.2, 0.01)]
+    found = [stuck.check(s, s, np.array([q[k, 0], *q[0, 1:]])) for s, k in zip(times, rows)]
     first = next(b for b in found if b is not None)
     assert first.cause == "joint_stuck" and first.detail.startswith("joint_2 stopped following its command")
-    assert "commanded 2.9 deg/s, measured 0.0" in first.detail
+    assert "commanded 2.86 deg/s, measured 0.00" in first.detail
 
 
 def test_a_recovery_starts_from_the_measured_error_and_tightens_to_the_run_limits():
