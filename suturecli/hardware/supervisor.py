@@ -17,8 +17,11 @@ from .tm_state import TmStatus
 # motion, a controller slower than the assumed pace) is no stuck joint: every joint lags alike.
 FOLLOW_WINDOW_S = 0.1
 FOLLOW_OK = 0.5
-# 25 um at the 0.5 m lever of joints 2 and 3; the wrist's (from the disc encoders, 0.4 mrad a count) 5 counts
-FOLLOW_MIN_RAD = np.array([5e-5] * 6 + [2e-3] * 2)
+# 25 um at the 0.5 m lever of joints 2 and 3. Only the arm joints q1..q6: their command is the trajectory the
+# controller executes; the wrist's is what this PC sends in step with the measured arm, so a wrist behind its
+# plan can be a late PC, not a stuck joint (a stuck wrist joint stops the run on the tip limit).
+FOLLOW_MIN_RAD = 5e-5
+FOLLOW_JOINTS = 6
 FOLLOW_RATIO = 0.2
 RECOVERY_MARGIN_M = 2e-4  # a recovery's errors may grow this far past the smallest seen so far (README)
 
@@ -69,9 +72,9 @@ class JointFollow:
         t0, s0, q0 = self._hist[0]
         if t_s - t0 < FOLLOW_WINDOW_S:
             return None
-        cmd = self._planned(plan_s) - self._planned(s0)
-        meas = q - q0
-        moved = np.abs(cmd) > FOLLOW_MIN_RAD[: len(cmd)]
+        cmd = (self._planned(plan_s) - self._planned(s0))[:FOLLOW_JOINTS]
+        meas = (q - q0)[:FOLLOW_JOINTS]
+        moved = np.abs(cmd) > FOLLOW_MIN_RAD
         followed = meas * np.sign(cmd) / np.where(moved, np.abs(cmd), 1.0)  # fraction of its command (moved ones)
         stuck = moved & (followed < FOLLOW_RATIO)
         if not stuck.any() or not (moved & (followed >= FOLLOW_OK)).any():
