@@ -115,7 +115,7 @@ class EmulatedController(NodeFlow):
         self.garble = False
         self.events: list[tuple[float, str]] = []  # (emulator time [s], what happened), for tests and logs
         self.queue_depths: list[tuple[float, float]] = []  # (time, PVT seconds queued) after each script
-        self._fired: set[int] = set()
+        self._fired: dict[int, float] = {}  # fault index -> emulator time it fired
         self._node = ListenNode(self)
         self._loop: asyncio.AbstractEventLoop | None = None  # the server's event loop, once serving
         self._thread: threading.Thread | None = None

@@ -26,7 +26,7 @@ from .realtime import realtime_priority
 from .run_loop import AT_START_RAD, HEARTBEAT_S, RunState, approach, follow_path
 from .servo import Coupling, ServoClient
 from .stopping import emergency_stop, signals_held
-from .supervisor import Breach, Feedback, Supervisor
+from .supervisor import Breach, Feedback, JointFollow, Supervisor
 from .tm_listen import ListenNodeLeft, TmListenClient
 from .tm_state import TmStateClient
 
@@ -59,10 +59,12 @@ def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, 
              route: Route, scheduling: str = "") -> str:
     """The text shown before asking for confirmation."""
     far = float(np.max(np.abs(q_now[:6] - program.q_start[:6])))
+    recovering = route.description.startswith("none")  # a recovery starts where the robot stands, in the body
+    span = "from where the robot stands back out to the dock pose" if recovering else "from dock pose to dock pose"
     lines = [
         (
             f"task {plan.loaded.name}: {len(plan.loaded.task.stitches)} stitch(es), {program.duration_s:.2f} s of "
-            f"motion from dock pose to dock pose, {len(program.pvt_t)} PVT points of {program.pvt_dt[0] * 1e3:.1f} ms"
+            f"motion {span}, {len(program.pvt_t)} PVT points of {program.pvt_dt[0] * 1e3:.1f} ms"
         ),
         f"robot {ep.host} (listen node :{ep.tm_port}, Modbus :{ep.modbus_port}); servos {ep.servo}",
         "dock pose q1..q6 [deg]: " + ", ".join(f"{v:.2f}" for v in np.degrees(program.q_start[:6])),
@@ -70,7 +72,7 @@ def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, 
             f"approach ({route.description}, outside the body): {math.degrees(far):.1f} deg largest joint move at "
             f"{speed_fraction * 100:.0f} % speed"
             if far > AT_START_RAD
-            else "approach: already at the dock pose"
+            else f"approach: {route.description}" if recovering else "approach: already at the dock pose"
         ),
         f"peak joint speed {np.max(np.abs(program.pvt_qd) / plan.robot.limits.velocity[:6]) * 100:.0f} % of the TM limit",
     ]
@@ -93,12 +95,13 @@ def measure_pose(plan: Plan, ep: Endpoints) -> np.ndarray:
 
 def execute(
     plan: Plan, program: RunProgram, ep: Endpoints, log: RowWriter, confirm: Callable[[str], bool],
-    recovering: bool = False,
+    recovering: bool = False, supervisor: Supervisor | None = None,
 ) -> RunOutcome:
     """Run a checked program on the robot at `ep`; stop on any breach. Connection failures raise HardwareError.
 
     A normal run refuses an instrument already in the body and reaches the dock pose by a route checked
     against the body; a recovery (`recovering`) starts where the robot stands (its plan begins there).
+    `supervisor`: default the task's run.limits with the per-joint check (a recovery passes its own).
     """
     robot = plan.robot
     cfg = robot.config
@@ -128,8 +131,8 @@ def execute(
                 confirmed = confirm(describe(plan, program, ep, q_now, speed_fraction, route, scheduling))
             if not confirmed:
                 raise TaskError("run not confirmed; nothing was moved")
-            run = RunState(plan, program, links, log, kin, coupling, Supervisor(task_run.limits),
-                       BodyMonitor(plan.loaded.task))
+            sup = supervisor or Supervisor(task_run.limits, JointFollow(plan.t, plan.q))
+            run = RunState(plan, program, links, log, kin, coupling, sup, BodyMonitor(plan.loaded.task))
             return _drive(run, speed_fraction, route)
     finally:
         links.close()

@@ -43,25 +43,29 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     """
     from ..errors import DivergenceError, InfeasibleError, TaskError
     from ..files.writers import json_ready, write_csv, write_summary
-    from ..planning.planner import plan_task
+    from ..planning.remedies import plan_checked
     from ..sim.config import apply_overrides, resolve_settings
     from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
     from ..sim.runner import run_sim
     from ..spec.task_file import load_task
+    from .provenance import loaded_robot, provenance_fields, utc_now
 
     task_path, out = Path(task_path), (Path(out) if out is not None else None)
     gui = bool(overrides.pop("gui", False))
     figures = bool(overrides.pop("figures", True))
     progress = overrides.pop("progress", None)
+    check_remedies = bool(overrides.pop("check_remedies", True))
     names = overrides.pop("option_names", None) or {}
     given = {k: v for k, v in names.items() if overrides.get(k) is not None}
+    started = utc_now()
     loaded = apply_overrides(load_task(task_path), overrides, given)
     try:
-        plan = plan_task(loaded)
+        plan = plan_checked(loaded, search=check_remedies)
     except InfeasibleError as exc:
         from ..reports.infeasible import write_infeasible
 
-        write_infeasible(output_dir(out, loaded.name, "sim"), loaded, exc, "sim", figures)
+        write_infeasible(output_dir(out, loaded.name, "sim"), loaded, exc, "sim", figures,
+                         extra=provenance_fields(task_path, loaded_robot(loaded), started))
         raise
     try:
         settings = resolve_settings(loaded, plan, gui)
@@ -73,7 +77,8 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     limits = sim_limits(loaded)
     ev = evaluate_sim(plan, settings, result, limits)
     ev.summary["limits"] = limits
-    summary = json_ready(ev.summary, null_non_finite=True)  # a diverged run's NaN figures as null
+    summary = json_ready({**ev.summary, **provenance_fields(task_path, plan.robot, started)},
+                         null_non_finite=True)  # a diverged run's NaN figures as null
     drawing = None
     if figures:  # drawn alongside the files (figure_pool: a second process where it pays)
         from ..figures.pool import start_figures

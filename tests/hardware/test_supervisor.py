@@ -268,3 +268,54 @@ def test_a_listen_node_left_because_of_an_estop_is_reported_as_the_estop():
     assert _root_cause(run_reading(HardwareError("TM Modbus 127.0.0.1:502: gone")), left) == left
     other = Breach("tip", "tip error 0.6 mm > 0.5 mm")
     assert _root_cause(run_reading(TmStatus(True, False, True, 7)), other) == other
+
+
+@pytest.mark.parametrize("joint", [2, 3])
+def test_a_stuck_joint_is_named_before_the_rcm_error_it_causes(plan, program, tmp_path, joint):
+    """Joint J stuck mid-throw (emulator stick:J): the stop names joint_J (cause joint_stuck), with the RCM
+    and tip errors still under their limits (the first cause, not its consequence)."""
+    stick = f"stick:{joint}@{SPEED * _in_throw_s(plan, 1.0)}"
+    out, _, _ = _run(plan, program, tmp_path, faults=[stick], arm="ideal")
+    assert out.breach is not None and out.breach.cause == "joint_stuck", out.breach
+    assert out.breach.detail.startswith(f"joint_{joint} stopped following its command: commanded ")
+    assert out.rcm_error[out.in_body].max() < RunLimits().rcm_error_m
+    assert out.tip_error.max() < RunLimits().tip_error_m
+
+
+def test_joint_follow_rule_on_synthetic_motion():
+    """The per-joint rule: joint_2 planned at 50 mrad/s that stays put while joint_1 follows is named; joints
+    that follow are not, nor a whole arm that lags (all joints still: the start of a motion, a slow controller)."""
+    from suturecli.hardware.supervisor import JointFollow
+
+    t = np.linspace(0.0, 1.0, 1001)
+    q = np.zeros((1001, 8))
+    q[:, 0] = 0.03 * t  # joint_1 planned at 30 mrad/s
+    q[:, 1] = 0.05 * t  # joint_2 planned at 50 mrad/s
+    times = np.arange(0.0, 0.5, 0.01)
+    rows = np.rint(times * 1000).astype(int)  # the plan sample at each time
+    follow = JointFollow(t, q)
+    assert all(follow.check(s, s, q[k]) is None for s, k in zip(times, rows))  # following
+    lagging = JointFollow(t, q)
+    assert all(lagging.check(s, s, q[0]) is None for s in times)  # the whole arm behind its plan time
+    stuck = JointFollow(t, q)
+    found = [stuck.check(s, s, np.array([q[k, 0], *q[0, 1:]])) for s, k in zip(times, rows)]
+    first = next(b for b in found if b is not None)
+    assert first.cause == "joint_stuck" and first.detail.startswith("joint_2 stopped following its command")
+    assert "commanded 2.86 deg/s, measured 0.00" in first.detail
+
+
+def test_a_recovery_starts_from_the_measured_error_and_tightens_to_the_run_limits():
+    """A recovery found 0.555 mm off the trocar (past the 0.5 mm limit, issue 21): its first samples pass; the
+    error may not grow past the smallest so far + 0.2 mm; once back under the run's limit that limit applies."""
+    from suturecli.hardware.supervisor import RECOVERY_MARGIN_M, RecoverySupervisor
+
+    lim = RunLimits()
+    sup = RecoverySupervisor(lim, start_rcm_m=0.555e-3, start_tip_m=0.0)
+    assert sup.check(_fb(rcm_error_m=0.555e-3, in_body=True), on_path=True) is None
+    assert sup.check(_fb(rcm_error_m=0.7e-3, in_body=True), on_path=True) is None  # within 0.555 + 0.2 mm
+    b = sup.check(_fb(rcm_error_m=0.555e-3 + RECOVERY_MARGIN_M + 1e-5, in_body=True), on_path=True)
+    assert b.cause == "rcm" and "the recovery's limit (smallest so far + 0.2 mm)" in b.detail
+    sup = RecoverySupervisor(lim, start_rcm_m=0.555e-3, start_tip_m=0.0)
+    assert sup.check(_fb(rcm_error_m=0.1e-3, in_body=True), on_path=True) is None  # back on the plan
+    b = sup.check(_fb(rcm_error_m=0.51e-3, in_body=True), on_path=True)  # the run's own limit again
+    assert b.cause == "rcm" and b.detail.endswith("> run.limits.rcm_error_m 0.500 mm")
