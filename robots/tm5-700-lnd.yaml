@@ -19,6 +19,7 @@ tm:
   min_segment_s: 0.025        # the official driver drops shorter PVT segments
   approach_speed_fraction: 0.1
   listen_data_timeout_s: 0.1  # set the same Data Timeout in TMflow's Listen node (README "Hardware"); 0 = off
+  stop_reply_timeout_s: 0.3   # a stop must bring the arm to rest this soon, else the project is stopped (coil 7105)
 
 # EndoWrist disc servos: four Modbus drives (TCP gateway or one RTU bus), one unit id per disc, the
 # same register map on each. Assumed set-up; provenance and how to adapt it: robots/README.md "Servos".

@@ -79,6 +79,7 @@ class ListenNode:
             self.send(w, "CPERR", CPERR_DATA)
             return
         if not emu.listen_mode:
+            emu.events.append((emu.now(), "script refused: not in the listen node (CPERR F1)"))
             self.send(w, "CPERR", CPERR_NOT_LISTEN)
             return
         tm = emu.robot.config.tm

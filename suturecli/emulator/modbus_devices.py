@@ -38,6 +38,7 @@ class TmTable:
         pose = np.concatenate([self.flange_pose[:3] * 1e3, np.degrees(self.flange_pose[3:])])
         out: dict[int, int] = {}
         for base, values in (
+            (tm.REG_BASE_POSE, pose),  # the emulated project keeps the robot base and no tool
             (tm.REG_FLANGE_POSE, pose),
             (tm.REG_JOINT_ANGLES, np.degrees(self.joints_rad)),
             (tm.REG_TCP_POSE, pose),
@@ -96,7 +97,7 @@ def tm_device(unit: int, table: Callable[[], TmTable], on_coil: Callable[[int, b
             [SimData(7200, count=16, values=False, datatype=bits)],
             [SimData(9000, count=1000, values=0, datatype=words)],
             [
-                SimData(tm.REG_FLANGE_POSE, count=36, values=0, datatype=words),
+                SimData(tm.REG_BASE_POSE, count=tm.REG_FLANGE_POSE + 12 - tm.REG_BASE_POSE, values=0, datatype=words),
                 SimData(tm.REG_LAST_ERROR, count=2, values=0, datatype=words),
                 SimData(tm.REG_JOINT_SPEEDS, count=12, values=0, datatype=words),
             ],

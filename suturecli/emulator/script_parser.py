@@ -14,6 +14,9 @@ import numpy as np
 from .motion_queue import Ptp, PvtBlock, QueuedStop, ScriptExit, Tag
 
 _CALL = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)\)\s*;?\s*$")
+# A variable declared with a literal: TMflow runs such lines at once, outside the motion queue (docs/hardware.md
+# "Keeping the node fed"), so they are taken in and out of PVT mode and change nothing here.
+_DECLARATION = re.compile(r"^\s*(int|float|double|bool|string)\s+[A-Za-z_][A-Za-z0-9_]*\s*=\s*[-+0-9.eE]+\s*$")
 _NOOPS = {"ChangeBase", "ChangeTCP", "ChangeLoad", "Pause", "Resume"}
 
 class ParsedScript(NamedTuple):
@@ -62,7 +65,7 @@ class _Parser:
         self.opens = False  # this script's PVTEnter opened the block being collected
 
     def line(self, no: int, text: str) -> None:
-        if not text.strip():
+        if not text.strip() or _DECLARATION.match(text):
             return
         m = _CALL.match(text)
         if m is None:

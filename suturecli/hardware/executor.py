@@ -6,11 +6,9 @@ StopAndClearBuffer, then a fresh socket, then the Modbus stop coil) and holds th
 
 from __future__ import annotations
 
-import contextlib
 import math
-import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -20,14 +18,16 @@ from ..files.writers import JOINT_COLUMNS, TIP_COLUMNS, RowWriter
 from ..model.kinematics import Kinematics
 from ..planning.approach import Route, instrument_state, safe_route
 from ..planning.body import BodyMonitor
+from .commissioning import commissioned_settings
 from .links import Endpoints, Links
+from .node_keeper import KeeperBreach, NodeKeeper
 from .program import RunProgram
 from .realtime import realtime_priority
-from .run_loop import AT_START_RAD, HEARTBEAT_S, RunState, approach, follow_path
+from .run_loop import AT_START_RAD, RunState, approach, follow_path, path_streamer
 from .servo import Coupling, ServoClient
 from .stopping import emergency_stop, signals_held
-from .supervisor import Breach, Feedback, Supervisor
-from .tm_listen import ListenNodeLeft, TmListenClient
+from .supervisor import Breach, Supervisor
+from .tm_listen import ListenNodeLeft
 from .tm_state import TmStateClient
 
 if TYPE_CHECKING:
@@ -99,61 +99,57 @@ def execute(
 
     A normal run refuses an instrument already in the body and reaches the dock pose by a route checked
     against the body; a recovery (`recovering`) starts where the robot stands (its plan begins there).
+    From the listen node's connection on, the node is fed and watched in every phase (node_keeper.py).
     """
     robot = plan.robot
     cfg = robot.config
     task_run = plan.loaded.task.run
-    links = Links(ep, cfg.servo, cfg.tm.modbus_unit, read_timeout_s=min(0.5, task_run.limits.feedback_age_s))
+    settings = commissioned_settings(cfg.tm)
+    links = Links(ep, cfg.servo, cfg.tm.modbus_unit, read_timeout_s=min(0.5, task_run.limits.feedback_age_s),
+                  status_block_read=settings.status_block_read)
+    run = RunState(plan, program, links, log, Kinematics(robot), Coupling(cfg.coupling), Supervisor(task_run.limits),
+                   BodyMonitor(plan.loaded.task), settings)
+    path_streamer(run, 0)  # run.min_points_per_packet must fit run.lookahead_s: refused before connecting
+    keeper: NodeKeeper | None = None
     try:
-        links.connect()
-        breach = Supervisor(task_run.limits).check(
-            Feedback(0.0, 0.0, 0.0, links.state.read_status(), (False,) * 4, False), on_path=False
-        )
-        if breach is not None:
-            raise HardwareError(f"robot {links.state.endpoint} not ready, nothing was moved: {breach.detail}")
-        servo_state = links.servo.read_state()
-        if any(servo_state.faults):
-            raise HardwareError(f"servo {links.servo.endpoint}: a drive reports a fault before the run")
-        coupling = Coupling(cfg.coupling)
-        q_now = np.concatenate([links.state.read_joints_rad(), coupling.discs_to_joints(servo_state.discs_rad)[0, 1:3]])
-        kin = Kinematics(robot)
-        if recovering:
-            route = Route([q_now, q_now], "none: the recovery starts where the robot stands")
-        else:
-            check_start_state(kin, plan, q_now)
-            route = safe_route(kin, plan.loaded, q_now, program.q_start)
+        links.connect_listen()
+        keeper = NodeKeeper(links.listen, settings.tmsta_keeps_node_alive, run.silence_s)
+        keeper.start()
         speed_fraction = min(task_run.speed_fraction_approach, cfg.tm.approach_speed_fraction)
         with realtime_priority(task_run.realtime_priority) as scheduling:
-            with _kept_alive(links.listen):  # the listen node's data timeout must not expire while the user reads
-                confirmed = confirm(describe(plan, program, ep, q_now, speed_fraction, route, scheduling))
+            try:
+                with keeper.watching():  # connect, checks and the prompt: the keeper feeds the node and watches
+                    links.connect_state_and_servo()
+                    keeper.state = links.state
+                    q_now, route = _checks(run, recovering)
+                    confirmed = confirm(describe(plan, program, ep, q_now, speed_fraction, route, scheduling))
+            except KeeperBreach:
+                return _stop(run, keeper, keeper.breach or Breach("link", "listen keeper stopped the run"))
             if not confirmed:
                 raise TaskError("run not confirmed; nothing was moved")
-            run = RunState(plan, program, links, log, kin, coupling, Supervisor(task_run.limits),
-                       BodyMonitor(plan.loaded.task))
-            return _drive(run, speed_fraction, route)
+            run.entries, run.t0, run.keeper = links.listen.node_entries, time.monotonic(), keeper
+            with keeper.feeding():  # between the loops (which feed the node themselves) the keeper does
+                return _drive(run, speed_fraction, route, keeper)
     finally:
+        if keeper is not None:
+            keeper.close()
         links.close()
 
 
-@contextlib.contextmanager
-def _kept_alive(listen: TmListenClient) -> Iterator[None]:
-    """Send a heartbeat every HEARTBEAT_S from a helper thread while the run's own thread waits (the prompt)."""
-    stop = threading.Event()
-
-    def beat() -> None:
-        while not stop.wait(HEARTBEAT_S):
-            try:
-                listen.send_heartbeat()
-            except HardwareError:
-                return
-
-    thread = threading.Thread(target=beat, name="listen-keepalive", daemon=True)
-    thread.start()
-    try:
-        yield
-    finally:
-        stop.set()
-        thread.join()
+def _checks(run: RunState, recovering: bool) -> tuple[np.ndarray, Route]:
+    """The robot ready (no E-stop, error, servo fault) and where it stands; the route to the dock pose."""
+    links, plan = run.links, run.plan
+    breach = Supervisor.status_breach(links.state.read_status())
+    if breach is not None:
+        raise HardwareError(f"robot {links.state.endpoint} not ready, nothing was moved: {breach.detail}")
+    servo_state = links.servo.read_state()
+    if any(servo_state.faults):
+        raise HardwareError(f"servo {links.servo.endpoint}: a drive reports a fault before the run")
+    q_now = np.concatenate([links.state.read_joints_rad(), run.coupling.discs_to_joints(servo_state.discs_rad)[0, 1:3]])
+    if recovering:
+        return q_now, Route([q_now, q_now], "none: the recovery starts where the robot stands")
+    check_start_state(run.kin, plan, q_now)
+    return q_now, safe_route(run.kin, plan.loaded, q_now, run.program.q_start)
 
 
 def check_start_state(kin: Kinematics, plan: Plan, q_now: np.ndarray) -> None:
@@ -172,11 +168,10 @@ def check_start_state(kin: Kinematics, plan: Plan, q_now: np.ndarray) -> None:
     )
 
 
-def _drive(run: RunState, speed_fraction: float, route: Route) -> RunOutcome:
+def _drive(run: RunState, speed_fraction: float, route: Route, keeper: NodeKeeper) -> RunOutcome:
     links = run.links
     completed, breach = False, None
     try:
-        links.listen.last_rx = time.monotonic()  # link silence counts from here, not from the connect
         links.servo.write_watchdog_s(links.servo_cfg.watchdog_s)  # the drives hold if this PC goes silent
         run.disc_target = links.servo.read_state().discs_rad.astype(float)  # hold where they are until told
         links.servo.write_targets(run.disc_target)
@@ -190,15 +185,19 @@ def _drive(run: RunState, speed_fraction: float, route: Route) -> RunOutcome:
         breach = Breach("link", str(exc))
     except KeyboardInterrupt:
         breach = Breach("interrupted", "interrupted by the operator")
-    stop_t = stop_s = None
-    notes: list[str] = []
-    if breach is not None:
-        stop_t = run.now()
-        with signals_held():
-            notes = emergency_stop(links)
-        breach = _root_cause(run, breach)
-        stop_s = run.rows[-1][0] if run.rows else 0.0
-    return _outcome(run, completed, breach, stop_t, stop_s, notes)
+    if breach is None:
+        return _outcome(run, completed, None, None, None, [])
+    return _stop(run, keeper, breach)
+
+
+def _stop(run: RunState, keeper: NodeKeeper, breach: Breach) -> RunOutcome:
+    """Stop the robot (the keeper feeding the node meanwhile) and report the breach's root cause."""
+    stop_t = run.now()
+    with signals_held(), keeper.feeding():
+        notes = emergency_stop(run.links, run.settings, run.plan.robot.config.tm.stop_reply_timeout_s, run.pvt_open)
+    breach = _root_cause(run, breach)
+    stop_s = run.rows[-1][0] if run.rows else 0.0
+    return _outcome(run, False, breach, stop_t, stop_s, notes)
 
 
 def _root_cause(run: RunState, breach: Breach) -> Breach:

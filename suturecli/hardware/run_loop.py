@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+import contextlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,7 +20,9 @@ from ..model.kinematics import Kinematics, pose_rcm_error
 from ..planning.approach import Route
 from ..planning.body import BodyMonitor
 from ..planning.segment import PHASES
+from .commissioning import CommissionedSettings
 from .links import Links
+from .node_keeper import HEARTBEAT_S, node_breach
 from .plan_tracker import DiscLag, ProgressTracker
 from .program import RunProgram
 from .registers import registers_to_floats
@@ -30,13 +34,14 @@ from .tm_script import ptp_joint_line, queue_tag_line
 if TYPE_CHECKING:
     from ..planning.planner import Plan
 
-TAG_APPROACH, TAG_PATH = 1, 2
-HEARTBEAT_S = 0.02  # TMSTA 00 link check period while moving
+TAG_POLL_S = 0.1  # TMSTA 01 asked this often once a motion is due to be done and its tag was not pushed
+TAG_TIMEOUT_S = 2.0  # the end of the path must be reported this soon after the arm reached it
 START_TIMEOUT_S = 1.0  # the arm must start moving this soon after the trajectory is accepted
 AT_START_RAD = 1e-3  # within this of the start pose the approach is skipped
 DISC_AT_START_RAD = 5e-3
 ARM_STILL_RAD_S = 1e-4  # planned arm speed below which its feedback is not expected to change
 AT_END_RAD = 1e-3  # when the robot reports the path done the arm must be this close to its last pose
+AT_END_S = 0.05  # the measured plan time this close to the end: the end tag is due
 
 
 @dataclass
@@ -51,17 +56,33 @@ class RunState:
     coupling: Coupling
     supervisor: Supervisor
     monitor: BodyMonitor
+    settings: CommissionedSettings = field(default_factory=CommissionedSettings)
+    entries: int = 0  # listen-node entry messages seen when the run took over the links
     t0: float = field(default_factory=time.monotonic)
     last_regs: list[int] | None = None
     last_change: float = 0.0
     moved: bool = False
-    last_heartbeat: float = 0.0
     rows: list[tuple] = field(default_factory=list)
+    last_q: np.ndarray | None = None  # joints q1..q8 at the last sample [rad]
+    pvt_open: bool = False  # a PVT trajectory is being streamed (PVTEnter sent, PVTExit not yet executed)
+    streamer: PvtStreamer | None = None
+    keeper: Any = None  # the NodeKeeper feeding the node between the loops
     last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
     disc_target: np.ndarray | None = None  # last disc command: re-sent while waiting, so the drives' watchdog never trips
 
     def now(self) -> float:
         return time.monotonic() - self.t0
+
+    @contextlib.contextmanager
+    def loop_feeds(self) -> Iterator[None]:
+        """The loop inside feeds the listen node itself; the keeper holds off meanwhile."""
+        with self.keeper.suspended() if self.keeper is not None else contextlib.nullcontext():
+            yield
+
+    @property
+    def silence_s(self) -> float:
+        """The robot may leave our packets unanswered this long before the link counts as lost [s]."""
+        return max(self.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S)
 
 
 def phase_at(plan: Plan, s: float) -> str:
@@ -85,6 +106,7 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     run.last_discs = servo.discs_rad
     wrist = run.coupling.discs_to_joints(servo.discs_rad)[0, 1:3]
     q = np.concatenate([q_arm, wrist])
+    run.last_q = q
     pose = run.kin.pose(q)
     tip = pose.p_base_jaw + pose.R_base_jaw @ run.plan.tip_in_jaw
     rcm = pose_rcm_error(pose, run.plan.trocar)
@@ -105,18 +127,27 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
 
 
 def heartbeat(run: RunState) -> Breach | None:
+    """Keep the node fed (docs/hardware.md "Keeping the node fed") and report its exit, re-entry or silence."""
     lst = run.links.listen
-    for answer in lst.take_status():
-        if answer.startswith("00,false"):
-            return Breach("project_stopped", f"robot left its listen node ({lst.endpoint} TMSTA 00 false)")
-    t = run.now()
-    if t - run.last_heartbeat >= HEARTBEAT_S:
-        lst.send_heartbeat()
-        run.last_heartbeat = t
-    silent = time.monotonic() - lst.last_rx
-    if lst.last_rx and silent > max(run.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S):
-        return Breach("link", f"listen node {lst.endpoint} silent for {silent * 1e3:.0f} ms")
-    return None
+    lst.keep_fed(HEARTBEAT_S, run.settings.tmsta_keeps_node_alive)
+    return node_breach(lst, run.entries, run.silence_s)
+
+
+class TagWait:
+    """Waiting for queue tag `tag`: pushed by the robot, or (past `due_s`, run time) confirmed by TMSTA 01."""
+
+    def __init__(self, run: RunState, tag: int, due_s: float) -> None:
+        self.run, self.tag, self.due_s = run, tag, due_s
+        self._asked = -np.inf
+
+    def step(self) -> None:
+        t = self.run.now()
+        if t >= self.due_s and t - self._asked >= TAG_POLL_S and not self.reported():
+            self.run.links.listen.ask_tag(self.tag)
+            self._asked = t
+
+    def reported(self) -> bool:
+        return self.tag in self.run.links.listen.tags_done
 
 
 def approach(run: RunState, speed_fraction: float, route: Route) -> Breach | None:
@@ -131,6 +162,11 @@ def approach(run: RunState, speed_fraction: float, route: Route) -> Breach | Non
 
 def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None]) -> Breach | None:
     """Sample, supervise and `step` until `done`; the discs keep receiving their last target meanwhile."""
+    with run.loop_feeds():
+        return _supervised_wait(run, done, limit_s, step)
+
+
+def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None]) -> Breach | None:
     deadline = run.now() + limit_s
     while True:
         fb, _, _, _ = sample(run, True, 0.0, None)
@@ -148,15 +184,22 @@ def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, ste
 
 
 def arm_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
+    """One PTP to `target` with a fresh queue tag; done when the tag is reported and the arm is there."""
     links = run.links
     q_now = links.state.read_joints_rad()
     if float(np.max(np.abs(q_now - target[:6]))) <= AT_START_RAD:
         return None
-    links.listen.tags_reached.discard(TAG_APPROACH)
-    links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(TAG_APPROACH)])
+    tag = links.listen.new_tag()
+    links.listen.expect_tag(tag)
+    links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(tag)])
     vmax = run.plan.robot.limits.velocity[:6]
     expect = 1.875 * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
-    return supervised_wait(run, lambda: TAG_APPROACH in links.listen.tags_reached, 2.0 * expect + 5.0, lambda: None)
+    wait = TagWait(run, tag, run.now() + expect)
+
+    def arrived() -> bool:  # a tag alone could be a stale report: the arm must be at the target too
+        return wait.reported() and float(np.max(np.abs(run.last_q[:6] - target[:6]))) <= AT_START_RAD
+
+    return supervised_wait(run, arrived, 2.0 * expect + 5.0, wait.step)
 
 
 def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
@@ -182,24 +225,33 @@ def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breac
 
 
 def follow_path(run: RunState) -> tuple[bool, Breach | None]:
-    """Stream the path in look-ahead pieces and supervise it until done (True) or a breach."""
-    prog, links, tm = run.program, run.links, run.plan.robot.config.tm
-    streamer = PvtStreamer(prog, run.plan.loaded.task.run.lookahead_s, tm.min_segment_s, tm.pvt_dt_unit, TAG_PATH)
+    """Stream the path in look-ahead packets and supervise it until done (True) or a breach."""
+    with run.loop_feeds():
+        return _follow_path(run)
+
+
+def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
+    prog, links = run.program, run.links
+    tag = links.listen.new_tag()
+    streamer = run.streamer = path_streamer(run, tag)
     tracker = ProgressTracker(run.plan.t - run.plan.t[0], run.plan.q[:, :6])
     disc_lag = DiscLag()
     t_plan = run.plan.t - run.plan.t[0]
     first = streamer.first()
+    if streamer.closed:
+        links.listen.expect_tag(tag)
+    run.pvt_open = True
     links.listen.send_script(first.lines, timeout_s=2.0)
     pending: list[tuple[str, list[str]]] = []
-    entries = links.listen.node_entries
     accepted = run.now()
     run.last_change, run.moved = accepted, False
     period = 0.0
+    end = TagWait(run, tag, np.inf)  # TMSTA 01 is asked once the arm is at the end of the plan
     # Where the planned arm holds still (the wrist opening on the port's line) its feedback cannot change.
     arm_still = np.abs(run.plan.qd[:, :6]).max(axis=1) < ARM_STILL_RAD_S
     while True:
         fb, s, q, t_read = sample(run, False, None, tracker)
-        done = streamer.closed and TAG_PATH in links.listen.tags_reached  # every PVT point executed
+        done = streamer.closed and end.reported()  # every PVT point executed
         k = int(np.clip(np.searchsorted(t_plan, s), 0, len(t_plan) - 1))
         if done or not run.moved or arm_still[max(k - 50, 0) : k + 50].any():
             fb = fb._replace(feedback_age_s=0.0)  # standing still is expected: before the start, at the end, holds
@@ -207,12 +259,12 @@ def follow_path(run: RunState) -> tuple[bool, Breach | None]:
             return False, Breach("feedback_stale", f"arm did not start {START_TIMEOUT_S:g} s after the trajectory was accepted")
         s_now = s + tracker.rate() * (run.now() - t_read)  # where the arm is by now: the loop may have stalled
         breach = run.supervisor.check(fb, on_path=True) or top_up_stream(run, streamer, s, s_now, pending) or heartbeat(run)
-        if breach is None and links.listen.node_entries != entries:
-            breach = Breach("project_stopped", f"the listen node {links.listen.endpoint} was left and re-entered "
-                                               f"(its data timeout?): the queued motion is gone")
+        if breach is None and streamer.closed:
+            breach = _end_reported(run, end, s, tag)
         if breach:
             return False, breach
         if done:
+            run.pvt_open = False
             links.servo.write_targets(prog.discs[-1])
             off = float(np.abs(q[:6] - run.plan.q[-1, :6]).max())
             if off > AT_END_RAD:
@@ -230,6 +282,27 @@ def follow_path(run: RunState) -> tuple[bool, Breach | None]:
         period = 0.8 * period + 0.2 * (run.now() - t_read)
 
 
+def path_streamer(run: RunState, tag: int) -> PvtStreamer:
+    """The path's PVT streamer: packets of at least run.min_points_per_packet (or the commissioned fewest the
+    arm joins, if more), as many as fit run.lookahead_s; `tag` closes it."""
+    tm, task_run = run.plan.robot.config.tm, run.plan.loaded.task.run
+    min_points = max(task_run.min_points_per_packet, run.settings.min_points_per_packet)
+    return PvtStreamer(run.program, task_run.lookahead_s, tm.min_segment_s, tm.pvt_dt_unit, tag, min_points)
+
+
+def _end_reported(run: RunState, end: TagWait, s: float, tag: int) -> Breach | None:
+    """Past the plan's end: ask TMSTA 01 for the end tag until it is reported; give up after TAG_TIMEOUT_S."""
+    if s < run.program.duration_s - AT_END_S:
+        return None
+    if not np.isfinite(end.due_s):
+        end.due_s = run.now()  # the arm is at the end: from now on the tag is due
+    end.step()
+    if not end.reported() and run.now() - end.due_s > TAG_TIMEOUT_S:
+        return Breach("link", f"the end of the path (queue tag {tag}) was neither pushed nor answered by TMSTA 01 "
+                              f"within {TAG_TIMEOUT_S:g} s of the arm reaching it")
+    return None
+
+
 def top_up_stream(run: RunState, streamer: PvtStreamer, s: float, s_now: float,
             pending: list[tuple[str, list[str]]]) -> Breach | None:
     """Top the controller's queue up to the look-ahead past the measured plan time s; if by now (s_now) the
@@ -242,5 +315,7 @@ def top_up_stream(run: RunState, streamer: PvtStreamer, s: float, s_now: float,
                                 f"runs dry)")
     piece = streamer.next(s)
     if piece is not None:
+        if streamer.closed:  # this packet queues the end tag: from now on its report counts
+            lst.expect_tag(streamer.end_tag)
         pending.append((lst.post_script(piece.lines), piece.lines))
     return None

@@ -1,18 +1,30 @@
-"""Stopping the robot: priority stop, a fresh socket, the Modbus stop coil; servos held meanwhile."""
+"""Stopping the robot (docs/hardware.md "The stop"): stop scripts at once, servos held, the arm's rest judged
+over Modbus; the TMflow project is stopped (coil 7105) only when the arm still moves.
+
+A reply to a stop may come late (its latency is not documented) while the stop itself acts at once, so
+the reply is not what decides: the arm's joints read over Modbus are. Stopping the project cannot be
+undone from the PC (`--recover` needs the listen node), so it is the last resort: when the arm still moves
+`tm.stop_reply_timeout_s` after the stop went out, or at once when the controller refused every stop script.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import signal
 import threading
+import time
 from collections.abc import Iterator
 
 from ..errors import HardwareError
+from .commissioning import CommissionedSettings
 from .links import Links
 from .servo import ServoClient
-from .tm_listen import TmListenClient
-from .tm_script import STOP_QUEUED
+from .tm_listen import ListenNodeLeft, TmListenClient
+from .tm_script import PVT_EXIT, STOP_PRIORITY, STOP_QUEUED, stop_clear_line
 from .tm_state import TmStateClient
+
+REST_WINDOW_S = 0.03  # joint registers unchanged this long: the arm is at rest
+READ_PERIOD_S = 0.005
 
 
 @contextlib.contextmanager
@@ -21,7 +33,7 @@ def signals_held() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    saved = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    saved = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)}
     try:
         yield
     finally:
@@ -29,30 +41,103 @@ def signals_held() -> Iterator[None]:
             signal.signal(s, handler)
 
 
-def emergency_stop(links: Links) -> list[str]:
-    """Stop the arm and hold the servos by every path available; return what worked (never raises)."""
-    # The arm's stop goes out first, the servos hold while it travels, then the reply is checked.
-    sid = links.listen.start_stop() if links.listen is not None else None
+def stop_scripts(settings: CommissionedSettings) -> list[str]:
+    """The stop scripts, in order: the commissioned option that clears every packet, or (not known) the
+    priority form, which acts at once, then the plain form the vendor's driver aborts a trajectory with."""
+    if settings.stop_clear_all_option is not None:
+        return [stop_clear_line(settings.stop_clear_all_option)]
+    return [STOP_PRIORITY, STOP_QUEUED]
+
+
+def emergency_stop(links: Links, settings: CommissionedSettings, reply_timeout_s: float,
+                   pvt_open: bool = False) -> list[str]:
+    """Stop the arm and hold the servos by every path needed; return what was done (never raises)."""
+    scripts = stop_scripts(settings)
+    t0 = time.monotonic()
+    listen = links.listen
+    sids = [listen.start_stop(s) if listen is not None else None for s in scripts]
     held = _hold_servos(links)
-    answer = links.listen.await_stop(sid, 0.05) if links.listen is not None else "none"
-    notes = [f"StopAndClearBuffer(0): {answer}"]
-    if answer != "ok":
-        fresh = TmListenClient(links.ep.host, links.ep.tm_port, timeout_s=0.3)
-        try:
-            fresh.connect(check_listen=False)
-            answer = fresh.send_stop(0.05)
-            notes.append(f"StopAndClearBuffer(0) on a new connection: {answer}")
-            if answer == "error":  # an older TMflow without the priority form
-                fresh.send_script([STOP_QUEUED], wait=False)
-                notes.append("StopAndClearBuffer() sent")
-        except HardwareError as exc:
-            notes.append(f"new listen connection failed: {exc}")
-        finally:
-            fresh.close()
-    if answer != "ok":
+    rest, answers = _await_rest(links, sids, t0, t0 + reply_timeout_s)
+    notes = [f"{s}: {a}" for s, a in zip(scripts, answers)]
+    if rest is not None:
+        notes.append(f"arm at rest {rest * 1e3:.0f} ms after the stop (Modbus joints)")
+    elif "ok" in answers and not _modbus_alive(links):
+        notes.append("arm motion unreadable (Modbus): the stop's reply is taken")
+        rest = 0.0
+    if rest is None:
+        notes.append(f"arm still moving {time.monotonic() - t0:.2f} s after the stop" if _modbus_alive(links)
+                     else "arm motion unreadable and no stop accepted")
+        notes += _stop_on_fresh_socket(links, scripts)
         notes.append(_coil_stop(links))
+    elif pvt_open and listen is not None:
+        # PVT mode may survive the stop; the next run (`--recover`) must find the node out of it.
+        notes.append(f"{PVT_EXIT}: {listen.send_stop(0.05, PVT_EXIT)}")
     notes.append(held)
     return notes
+
+
+def _await_rest(links: Links, sids: list[str | None], t_stop: float,
+                deadline: float) -> tuple[float | None, list[str]]:
+    """Read the arm's joints until they rest (unchanged REST_WINDOW_S) or the deadline, or until every stop
+    script was refused; collect the stop replies meanwhile. Returns (seconds from t_stop to the last joint
+    change, None if not at rest) and the answers ('ok', 'error', 'refused', 'none')."""
+    listen = links.listen
+    answers = ["none" if sid is None else "pending" for sid in sids]
+    last, changed, reads, moving = None, t_stop, 0, False
+    while True:
+        answers = _collect(listen, sids, answers)
+        now = time.monotonic()
+        try:
+            regs = links.state.read_joint_registers() if links.state is not None else None
+        except HardwareError:
+            regs = None
+        if regs is not None:
+            reads += 1
+            if regs != last:
+                moving = last is not None  # a change between two reads: the arm moves
+                last, changed = regs, now
+            elif reads >= 3 and now - changed >= REST_WINDOW_S:
+                return changed - t_stop, [a if a != "pending" else "none" for a in answers]
+        refused = all(a in ("error", "refused", "none") for a in answers)
+        # Refused everywhere and seen moving (or unreadable): nothing will stop it but the coil; do not wait.
+        if now >= deadline or (refused and (moving or regs is None)):
+            return None, [a if a != "pending" else "none" for a in answers]
+        time.sleep(READ_PERIOD_S)
+
+
+def _collect(listen: TmListenClient | None, sids: list[str | None], answers: list[str]) -> list[str]:
+    if listen is None or "pending" not in answers:
+        return answers
+    try:
+        listen.poll(0.0)
+    except ListenNodeLeft:  # CPERR F1: the node takes no script at all
+        return ["refused" if a == "pending" else a for a in answers]
+    except HardwareError:
+        return ["none" if a == "pending" else a for a in answers]
+    out = list(answers)
+    for i, sid in enumerate(sids):
+        if out[i] == "pending":
+            reply = listen.await_stop(sid, 0.0)
+            out[i] = "pending" if reply == "none" else reply
+    return out
+
+
+def _modbus_alive(links: Links) -> bool:
+    try:
+        return links.state is not None and links.state.read_joint_registers() is not None
+    except HardwareError:
+        return False
+
+
+def _stop_on_fresh_socket(links: Links, scripts: list[str]) -> list[str]:
+    fresh = TmListenClient(links.ep.host, links.ep.tm_port, timeout_s=0.3)
+    try:
+        fresh.connect(check_listen=False)
+        return [f"{s} on a new connection: {fresh.send_stop(0.05, s)}" for s in scripts]
+    except HardwareError as exc:
+        return [f"new listen connection failed: {exc}"]
+    finally:
+        fresh.close()
 
 
 def _coil_stop(links: Links) -> str:

@@ -9,15 +9,19 @@ Any failure is a HardwareError naming host:port and the packet.
 
 from __future__ import annotations
 
+import random
 import select
 import socket
+import threading
 import time
 from typing import NamedTuple
 
 from ..errors import HardwareError
 from .framing import CPERR_NOT_LISTEN, CPERR_TEXT, BadPacket, PacketParser, encode_packet
+from .tm_script import KEEPALIVE, STOP_PRIORITY
 
 ENTRY_ID = "0"  # the ID of the node's entry message; our scripts use 1..9999
+TAGS = range(1, 16)  # QueueTag numbers the controller takes (docs/hardware.md "Queue tags")
 
 
 class ListenNodeLeft(HardwareError):
@@ -50,12 +54,22 @@ class TmListenClient:
         self._parser = PacketParser()
         self._replies: dict[str, ScriptReply] = {}
         self._status: list[str] = []
-        self.tags_reached: set[int] = set()
+        self.tags_reached: set[int] = set()  # every tag the robot reported, whatever its motion
+        self.tags_awaited: set[int] = set()  # tags whose motion was sent and not yet reported
+        self.tags_done: set[int] = set()  # awaited tags reported since their motion was sent
+        self.stale_tags: list[int] = []  # reports of tags not awaited (ignored: a cleared motion's, or foreign)
+        self._next_tag = random.SystemRandom().choice(TAGS)  # a fresh tag sequence on every connection
+        self._keepalive_ids: set[str] = set()
+        self._lock = threading.RLock()  # a keep-alive thread may send or poll while the run's thread waits
+        self.last_tmsct = 0.0  # when the last TMSCT went out (the packets the node surely counts as data)
+        self._unanswered_since: float | None = None  # first send after the robot last spoke
+        self.packets_sent = 0
         self.node_message: str | None = None
         self.node_entries = 0  # entry messages seen: one mid-run means the node was left and its queue cleared
         self._errors: list[str] = []
         self._next_id = 1
         self.last_rx = 0.0
+        self.last_heartbeat = 0.0
         self._closed = False
         self._good = False  # a well-formed packet has arrived (bad ones after that are not a wrong port)
 
@@ -89,24 +103,40 @@ class TmListenClient:
 
     # ------------------------------------------------------------------ I/O
     def _send(self, header: str, data: str) -> None:
-        if self._sock is None:
-            raise self._fail("not connected")
-        packet = encode_packet(header, data)
-        try:
-            self._sock.setblocking(True)
-            self._sock.settimeout(self.timeout_s)
-            self._sock.sendall(packet)
-        except OSError as exc:
-            raise self._fail(f"send failed ({exc.strerror or exc})") from None
-        finally:
-            if self._sock is not None:
-                self._sock.setblocking(False)
+        with self._lock:
+            if self._sock is None:
+                raise self._fail("not connected")
+            packet = encode_packet(header, data)
+            try:
+                self._sock.setblocking(True)
+                self._sock.settimeout(self.timeout_s)
+                self._sock.sendall(packet)
+            except OSError as exc:
+                raise self._fail(f"send failed ({exc.strerror or exc})") from None
+            finally:
+                if self._sock is not None:
+                    self._sock.setblocking(False)
+            now = time.monotonic()
+            self.packets_sent += 1
+            if header == "TMSCT":
+                self.last_tmsct = now
+            if self._unanswered_since is None:
+                self._unanswered_since = now
+
+    def unanswered_s(self) -> float:
+        """How long the robot has said nothing since we sent a packet [s] (0 if it answered everything)."""
+        since = self._unanswered_since
+        return 0.0 if since is None else max(time.monotonic() - since, 0.0)
 
     def poll(self, wait_s: float = 0.0) -> None:
         """Read what has arrived (waiting up to wait_s for the first bytes); raise on CPERR, bad packets, EOF.
 
         A close that arrives behind good data is raised on the next call, so the data is not lost.
         """
+        with self._lock:
+            self._poll(wait_s)
+
+    def _poll(self, wait_s: float) -> None:
         if self._sock is None:
             raise self._fail("not connected")
         if self._closed:
@@ -131,12 +161,13 @@ class TmListenClient:
                     raise self._fail("connection closed by the robot")
                 break
             self.last_rx = time.monotonic()
+            self._unanswered_since = None
             for item in self._parser.feed(chunk):
                 self._dispatch(item)
             timeout, got_data = 0.0, True  # drain what is already here, then return
         if self._errors:
             text = self._errors.pop(0)
-            if text.startswith(f"CPERR {CPERR_NOT_LISTEN}"):
+            if text.upper().startswith(f"CPERR {CPERR_NOT_LISTEN}"):
                 raise ListenNodeLeft(f"TM listen node {self.endpoint}: {text}")
             raise self._fail(text)
 
@@ -149,8 +180,9 @@ class TmListenClient:
         header, data = item  # type: ignore[misc]
         self._good = True
         if header == "CPERR":
-            text = CPERR_TEXT.get(data, "unknown code")
-            if data == CPERR_NOT_LISTEN:
+            code = data.strip().upper()  # robots send hex codes in either case (F1, f1)
+            text = CPERR_TEXT.get(code, "unknown code")
+            if code == CPERR_NOT_LISTEN:
                 self._errors.append(f"CPERR {data}: {text} (start the project and let it reach the Listen node)")
             else:
                 self._errors.append(f"CPERR {data}: {text} in a packet we sent")
@@ -160,13 +192,49 @@ class TmListenClient:
                 # The node's entry message: unasked, whenever the project (re-)enters the Listen node.
                 self.node_message = data.partition(",")[2]
                 self.node_entries += 1
+            elif sid in self._keepalive_ids:
+                self._keepalive_ids.discard(sid)
+                if not reply.ok:
+                    self._errors.append(f"keep-alive script {KEEPALIVE!r} rejected (ERROR): this controller does "
+                                        f"not take it; see docs/hardware.md \"Keeping the node fed\"")
             else:
                 self._replies[sid] = reply
         elif header == "TMSTA":
             parts = data.split(",")
             if len(parts) >= 3 and parts[0] == "01" and parts[2] == "true" and parts[1].isdigit():
-                self.tags_reached.add(int(parts[1]))
+                self._tag_done(int(parts[1]))
             self._status.append(data)
+
+    def _tag_done(self, n: int) -> None:
+        # Only a tag whose motion we sent counts: a report of any other (a motion cleared by a stop, or a
+        # number reused from an earlier run) is ignored (docs/hardware.md "Queue tags").
+        self.tags_reached.add(n)
+        if n in self.tags_awaited:
+            self.tags_awaited.discard(n)
+            self.tags_done.add(n)
+        else:
+            self.stale_tags.append(n)
+
+    def new_tag(self) -> int:
+        """A queue tag for the next motion: the next of 1..15 not awaited, never the last one handed out."""
+        with self._lock:
+            for _ in TAGS:
+                n = self._next_tag
+                self._next_tag = n % len(TAGS) + 1
+                if n not in self.tags_awaited:
+                    break
+            self.tags_done.discard(n)
+            return n
+
+    def expect_tag(self, n: int) -> None:
+        """Tag n's motion is about to be sent: from now on a report of n means that motion is done."""
+        with self._lock:
+            self.tags_done.discard(n)
+            self.tags_awaited.add(n)
+
+    def ask_tag(self, n: int) -> None:
+        """TMSTA 01,NN without waiting: a `true` answer counts as the push (for controllers that do not push)."""
+        self._send("TMSTA", f"01,{n:02d}")
 
     def _await(self, have: object, what: str, timeout_s: float | None = None) -> None:
         deadline = time.monotonic() + (timeout_s if timeout_s is not None else self.timeout_s)
@@ -200,6 +268,23 @@ class TmListenClient:
         """Ask TMSTA 00 without waiting; `poll` collects the answer (a link check during motion)."""
         self._send("TMSTA", "00")
 
+    def send_keepalive(self) -> None:
+        """A TMSCT script that changes nothing (docs/hardware.md "Keeping the node fed"), without waiting.
+
+        Its reply is dropped when it comes; an ERROR reply is raised by the next `poll`.
+        """
+        self.post_script([KEEPALIVE], keepalive=True)
+
+    def keep_fed(self, period_s: float, tmsta_counts: bool) -> None:
+        """Every period_s: TMSTA 00 (the node's state) and, unless TMSTA alone keeps the node alive, a
+        keep-alive TMSCT when no other script went out within the period."""
+        now = time.monotonic()
+        if now - self.last_heartbeat >= period_s:
+            self.send_heartbeat()
+            self.last_heartbeat = now
+        if not tmsta_counts and now - self.last_tmsct >= period_s:
+            self.send_keepalive()
+
     def take_status(self) -> list[str]:
         """TMSTA answers and pushes received since the last call."""
         out, self._status = self._status, []
@@ -213,12 +298,15 @@ class TmListenClient:
         self._await(lambda: sid in self._replies, f"TMSCT {sid} reply", timeout_s)
         return self.check_reply(sid, lines)
 
-    def post_script(self, lines: list[str]) -> str:
+    def post_script(self, lines: list[str], keepalive: bool = False) -> str:
         """Send lines as one TMSCT script without waiting; returns its ID (see check_reply)."""
-        sid = str(self._next_id)
-        self._next_id = self._next_id % 9999 + 1
-        self._send("TMSCT", sid + "," + "\r\n".join(lines))
-        return sid
+        with self._lock:
+            sid = str(self._next_id)
+            self._next_id = self._next_id % 9999 + 1
+            if keepalive:
+                self._keepalive_ids.add(sid)  # before sending: another thread may read the reply at once
+            self._send("TMSCT", sid + "," + "\r\n".join(lines))
+            return sid
 
     def check_reply(self, sid: str, lines: list[str]) -> ScriptReply | None:
         """The reply to script `sid` if it has arrived (None if not yet); raises naming the lines on ERROR."""
@@ -228,24 +316,19 @@ class TmListenClient:
             raise self._fail(f"script {sid} rejected (ERROR; {', '.join(bad) or 'no line given'})")
         return reply
 
-    def send_stop(self, timeout_s: float) -> str:
-        """Send `StopAndClearBuffer(0)` and wait briefly for its reply: 'ok', 'error' or 'none'.
+    def send_stop(self, timeout_s: float, script: str = STOP_PRIORITY) -> str:
+        """Send a stop script and wait briefly for its reply: 'ok', 'error' or 'none'.
 
         Never raises: a stop must go on to its fallbacks whatever this socket does.
         """
-        return self.await_stop(self.start_stop(), timeout_s)
+        return self.await_stop(self.start_stop(script), timeout_s)
 
-    def start_stop(self) -> str | None:
-        """Send `StopAndClearBuffer(0)` without waiting; its script ID, or None if it could not be sent."""
-        from .tm_script import STOP_PRIORITY
-
-        sid = str(self._next_id)
-        self._next_id = self._next_id % 9999 + 1
+    def start_stop(self, script: str = STOP_PRIORITY) -> str | None:
+        """Send a stop script (e.g. `StopAndClearBuffer(0)`) without waiting; its ID, or None if it could not go."""
         try:
-            self._send("TMSCT", f"{sid},{STOP_PRIORITY}")
+            return self.post_script([script])
         except HardwareError:
             return None
-        return sid
 
     def await_stop(self, sid: str | None, timeout_s: float) -> str:
         """Wait up to timeout_s for the reply to the stop `sid`: 'ok', 'error' or 'none' (never raises)."""

@@ -1,6 +1,6 @@
 """TMscript text for the listen node: the commands the client builds (the emulator parses them).
 
-Joint values cross this edge in deg and deg/s (REFERENCE.md section 3); everything else in rad.
+Joint values cross this edge in deg and deg/s (docs/hardware.md "Script commands"); everything else in rad.
 """
 
 from __future__ import annotations
@@ -11,6 +11,9 @@ import numpy as np
 
 STOP_PRIORITY = "StopAndClearBuffer(0)"
 STOP_QUEUED = "StopAndClearBuffer()"
+# A declaration runs at once and queues nothing (TMflow manual: variable assignments are executed in
+# instance, motion is queued), so it feeds the listen node's data timeout without touching the motion.
+KEEPALIVE = "int var_suture_alive = 1"
 PVT_ENTER = "PVTEnter(0)"  # joint PVT mode
 PVT_EXIT = "PVTExit()"
 
@@ -37,6 +40,11 @@ def ptp_joint_line(q_rad: np.ndarray, speed_fraction: float, accel_ms: int = 200
     """PTP("JPP", j1..j6 [deg], speed %, acceleration time [ms], blend 0 %, precise)."""
     pct = max(1, min(100, round(speed_fraction * 100)))
     return f'PTP("JPP",{_fmt(np.degrees(q_rad))},{pct},{accel_ms},0,false)'
+
+
+def stop_clear_line(option: int | None) -> str:
+    """`StopAndClearBuffer(option)`, or the plain form the vendor's driver aborts a trajectory with (None)."""
+    return STOP_QUEUED if option is None else f"StopAndClearBuffer({int(option)})"
 
 
 def queue_tag_line(n: int) -> str:

@@ -51,6 +51,13 @@ class TmSection(_Section):
         description="data timeout set in the TMflow Listen node [s]: that long without a packet, the node leaves "
         "by its fail path and queued motion stops; 0 = off (then a dead control PC does not stop the arm)",
     )
+    stop_reply_timeout_s: Real = Field(
+        default=0.3,
+        gt=0.0,
+        le=5.0,
+        description="after a stop is sent, the arm must be at rest (Modbus joints) within this [s]; only if it still "
+        "moves is the TMflow project stopped (coil 7105), which `--recover` cannot undo",
+    )
 
 
 class ServoRegisters(_Section):

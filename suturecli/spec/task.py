@@ -226,6 +226,9 @@ class Run(_Section):
                                           description="speed of the PTP moves to the dock pose, fraction of the maximum")
     lookahead_s: Real = Field(default=0.3, ge=0.1, le=2.0,
                               description="most arm motion queued ahead of the measured progress [s]")
+    min_points_per_packet: int = Field(default=4, ge=1, le=100,
+                                       description="fewest PVT points in a streamed packet (the last may hold fewer); "
+                                                   "each packet holds as many as fit run.lookahead_s")
     realtime_priority: int = Field(default=80, ge=0, le=99,
                                    description="SCHED_FIFO priority of the control loop while it drives the robot "
                                                "(0 = normal priority)")

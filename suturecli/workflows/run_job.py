@@ -14,8 +14,10 @@ from .output_folder import output_dir
 
 
 def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
-    """A run's summary.json: the measured motion against the plan, acceptance, and how it stopped."""
+    """A run's summary.json: the measured motion against the plan, acceptance, how it stopped, and whether the
+    robot was commissioned (`commissioned`, and `commissioned_date` when it was)."""
     from ..analysis.evaluation import check_acceptance, evaluate_motion
+    from ..hardware.commissioning import commissioned_settings
     from ..model.kinematics import Kinematics
     from ..planning.segment import RECOVER
 
@@ -46,6 +48,7 @@ def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
         "robot": f"{ep.host}:{ep.tm_port}",
         "robot_modbus": f"{ep.host}:{ep.modbus_port}",
         "servo": ep.servo,
+        **commissioned_settings(plan.robot.config.tm).summary(),
     })
     return summary
 
@@ -112,6 +115,7 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     """
     from ..errors import HardwareError, InfeasibleError, TaskError
     from ..files.writers import RowWriter, write_summary
+    from ..hardware.commissioning import commissioned_settings, not_commissioned_note
     from ..hardware.executor import LOG_HEADER, Endpoints, execute
     from ..hardware.program import build_program
     from ..hardware.servo import check_servo_spec
@@ -130,6 +134,8 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
                    servo or f"{robot}:{plan.robot.config.servo.port}")
     check_servo_spec(ep.servo)
     folder = output_dir(out, loaded.name, "run")
+    if not commissioned_settings(tm).commissioned:
+        say(not_commissioned_note())
     if recover:
         recovered = recovery_from_pose(plan, ep)
         if recovered is None:

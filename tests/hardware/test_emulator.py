@@ -79,10 +79,13 @@ def test_ports_are_picked_and_reported(emulator):
 
 
 def test_flange_pose_at_zero_is_the_reference_pose(state):
-    """At q = 0 Modbus 7001.. reports the flange at (0, -0.23545, 0.8917) m, Rx = 90 deg (REFERENCE.md s.1)."""
+    """At q = 0 Modbus 7037.. (flange in the robot base) reports (0, -0.23545, 0.8917) m, Rx = 90 deg (the
+    URDF's zero pose, robots/README.md), and 7001.. (current base, no tool) the same: the emulated project
+    keeps the robot base."""
     pose = state.read_flange_pose()
     assert np.allclose(pose[:3], [0.0, -0.23545, 0.8917], atol=1e-6)
     assert np.allclose(pose[3:], [np.pi / 2, 0.0, 0.0], atol=1e-6)
+    assert np.allclose(state.read_base_pose(), pose, atol=1e-9)
 
 
 def test_set_joints_is_read_back_over_modbus_and_api(emulator, state):

@@ -103,7 +103,9 @@ def _run(plan, program, tmp_path, faults=(), during=None, log_cls=RowWriter, arm
 def _stopped_cleanly(emu, record, since: str, bound_s: float) -> float:
     """Wall time [s] from the event `since` to the emulator's first stop; asserts no motion after the stop."""
     t_event = next(t for t, e in emu.events if e.startswith(since))
-    t_stop = next(t for t, e in emu.events if e.startswith("stop"))
+    # The client's stop: a stop script or the coil; or, when the node no longer takes scripts (an E-stop leaves
+    # it, the arm already at rest), the first script it refused.
+    t_stop = next(t for t, e in emu.events if e.startswith(("stop", "script refused")))
     # The arm stops at the priority stop; the discs at the servo hold that follows it within milliseconds.
     t_still = max([t_stop] + [t for t, e in emu.events if e.startswith("servo hold") and t >= t_stop])
     after = record[record[:, 0] > t_still]
