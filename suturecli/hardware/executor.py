@@ -53,6 +53,9 @@ class RunOutcome(NamedTuple):
     rcm_error: np.ndarray
     feedback_rate_hz: float
     in_body: np.ndarray  # (K,) bool per path sample
+    listen_packets: int = 0  # packets sent to the listen node from its connection to the end
+    listen_longest_gap_s: float = 0.0  # the longest silence towards the node between two of them [s]
+    packet_points: tuple[int, ...] = ()  # PVT points of each streamed packet
 
 
 def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, speed_fraction: float,
@@ -222,4 +225,7 @@ def _outcome(run: RunState, completed: bool, breach, stop_t, stop_s, notes) -> R
     else:
         s, q, w, te, re, ib = np.zeros(0), np.zeros((0, 8)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool)
     rate = (len(w) - 1) / (w[-1] - w[0]) if len(w) > 1 and w[-1] > w[0] else 0.0
-    return RunOutcome(completed, breach, stop_t, stop_s, notes, s, q.reshape(-1, 8), w, te, re, rate, ib.astype(bool))
+    lst = run.links.listen
+    packets = tuple(run.streamer.packet_points) if run.streamer is not None else ()
+    return RunOutcome(completed, breach, stop_t, stop_s, notes, s, q.reshape(-1, 8), w, te, re, rate, ib.astype(bool),
+                      lst.packets_sent if lst else 0, lst.longest_gap_s if lst else 0.0, packets)

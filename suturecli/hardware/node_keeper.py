@@ -2,10 +2,12 @@
 
 The node's data timeout is the dead man for a dead control PC, so it must never expire while the PC is
 alive: from the connection to the end of the run the node gets a packet it counts as data every
-`HEARTBEAT_S`. The supervised loops (approach, docking waits, path) do that themselves, so a stalled loop
-still lets the node time out; where the run's own thread blocks (connect, checks, the prompt, the stop)
-a helper thread does it and also watches: the node leaving, re-entering or falling silent, an E-stop or a
-robot error interrupts the run's thread (SIGUSR1 raising `KeeperBreach`) within one period.
+`HEARTBEAT_S`. The supervised loops (approach, docking waits, path) do that themselves, between their
+Modbus round trips; the keeper thread fills the gaps a slow round trip leaves only while the loop holds
+its lease (it fed the node within `LOOP_LEASE_S`), so a stalled loop still lets the node time out. Where
+the run's own thread blocks (connect, checks, the prompt, the stop) the keeper feeds the node and also
+watches it: the node leaving, re-entering or falling silent, an E-stop or a robot error interrupts the
+run's thread (SIGUSR1 raising `KeeperBreach`) within one period.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
+import time
 from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
@@ -24,6 +27,7 @@ if TYPE_CHECKING:
     from .tm_state import TmStateClient
 
 HEARTBEAT_S = 0.02  # a packet the node counts as data at least this often; 5 of them fit its 0.1 s timeout
+LOOP_LEASE_S = 0.2  # a supervised loop that has not fed the node for this long is stalled: the keeper stops too
 
 
 class KeeperBreach(Exception):
@@ -57,6 +61,7 @@ class NodeKeeper:
         self.breach: Breach | None = None
         self._feeding = False
         self._suspended = False  # a supervised loop feeds the node itself (so that a stalled loop starves it)
+        self.loop_fed_at = 0.0  # when the supervised loop last fed the node (its lease)
         self._watch = False
         self._cycle = threading.Lock()
         self._stop = threading.Event()
@@ -119,7 +124,7 @@ class NodeKeeper:
     def _run(self) -> None:
         while not self._stop.wait(HEARTBEAT_S):
             with self._cycle:
-                if self._feeding and not self._suspended:
+                if self._feeding and (not self._suspended or time.monotonic() - self.loop_fed_at < LOOP_LEASE_S):
                     self._beat()
 
     def _beat(self) -> None:

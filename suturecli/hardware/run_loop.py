@@ -79,6 +79,12 @@ class RunState:
         with self.keeper.suspended() if self.keeper is not None else contextlib.nullcontext():
             yield
 
+    def feed(self) -> None:
+        """Keep the listen node fed between the loop's blocking reads and writes (a no-op until it is due)."""
+        self.links.listen.keep_fed(HEARTBEAT_S, self.settings.tmsta_keeps_node_alive)
+        if self.keeper is not None:
+            self.keeper.loop_fed_at = time.monotonic()
+
     @property
     def silence_s(self) -> float:
         """The robot may leave our packets unanswered this long before the link counts as lost [s]."""
@@ -96,7 +102,9 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     t_read = run.now()
     regs = links.state.read_joint_registers()
     servo = links.servo.read_state()  # right after the arm: the wrist and the arm read as close in time as possible
+    run.feed()  # a loaded PC can take tens of ms per Modbus round trip: feed the node between them
     status = links.state.read_status()
+    run.feed()
     links.listen.poll(0.0)
     if regs != run.last_regs:
         if run.last_regs is not None:
@@ -128,9 +136,8 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
 
 def heartbeat(run: RunState) -> Breach | None:
     """Keep the node fed (docs/hardware.md "Keeping the node fed") and report its exit, re-entry or silence."""
-    lst = run.links.listen
-    lst.keep_fed(HEARTBEAT_S, run.settings.tmsta_keeps_node_alive)
-    return node_breach(lst, run.entries, run.silence_s)
+    run.feed()
+    return node_breach(run.links.listen, run.entries, run.silence_s)
 
 
 class TagWait:
@@ -278,6 +285,7 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
         s_cmd = min(s + lead, streamer.sent_until_s if not streamer.closed else prog.duration_s)
         target = np.array([np.interp(s_cmd, t_plan, prog.discs[:, j]) for j in range(4)])
         links.servo.write_targets(target)
+        run.feed()
         disc_lag.commanded(run.now(), target)
         period = 0.8 * period + 0.2 * (run.now() - t_read)
 

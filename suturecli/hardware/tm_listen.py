@@ -21,6 +21,7 @@ from .framing import CPERR_NOT_LISTEN, CPERR_TEXT, BadPacket, PacketParser, enco
 from .tm_script import KEEPALIVE, STOP_PRIORITY
 
 ENTRY_ID = "0"  # the ID of the node's entry message; our scripts use 1..9999
+STATE_PERIODS = 2.5  # TMSTA 00 this many keep-alive periods apart when TMSCT feeds the node
 TAGS = range(1, 16)  # QueueTag numbers the controller takes (docs/hardware.md "Queue tags")
 
 
@@ -64,6 +65,8 @@ class TmListenClient:
         self.last_tmsct = 0.0  # when the last TMSCT went out (the packets the node surely counts as data)
         self._unanswered_since: float | None = None  # first send after the robot last spoke
         self.packets_sent = 0
+        self.last_sent = 0.0
+        self.longest_gap_s = 0.0  # longest time between two packets sent (the node's data timeout must exceed it)
         self.node_message: str | None = None
         self.node_entries = 0  # entry messages seen: one mid-run means the node was left and its queue cleared
         self._errors: list[str] = []
@@ -117,6 +120,9 @@ class TmListenClient:
                 if self._sock is not None:
                     self._sock.setblocking(False)
             now = time.monotonic()
+            if self.packets_sent:
+                self.longest_gap_s = max(self.longest_gap_s, now - self.last_sent)
+            self.last_sent = now
             self.packets_sent += 1
             if header == "TMSCT":
                 self.last_tmsct = now
@@ -276,10 +282,11 @@ class TmListenClient:
         self.post_script([KEEPALIVE], keepalive=True)
 
     def keep_fed(self, period_s: float, tmsta_counts: bool) -> None:
-        """Every period_s: TMSTA 00 (the node's state) and, unless TMSTA alone keeps the node alive, a
-        keep-alive TMSCT when no other script went out within the period."""
+        """Cheap to call often: a keep-alive TMSCT when no script went out for period_s (unless TMSTA alone
+        keeps the node alive), and TMSTA 00 for the node's state every period_s when it is the feed, every
+        STATE_PERIODS periods otherwise (an exit also shows as an entry message or CPERR F1)."""
         now = time.monotonic()
-        if now - self.last_heartbeat >= period_s:
+        if now - self.last_heartbeat >= period_s * (1 if tmsta_counts else STATE_PERIODS):
             self.send_heartbeat()
             self.last_heartbeat = now
         if not tmsta_counts and now - self.last_tmsct >= period_s:

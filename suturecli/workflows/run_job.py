@@ -45,12 +45,26 @@ def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
         "stop_plan_time_s": outcome.stop_plan_t_s,
         "stop_actions": outcome.stop_notes,
         "feedback_rate_hz": outcome.feedback_rate_hz,
+        "listen_packets": outcome.listen_packets,
+        "listen_longest_gap_s": outcome.listen_longest_gap_s,
+        "pvt_packets": len(outcome.packet_points),
+        "pvt_points_per_packet": _spread(outcome.packet_points),
         "robot": f"{ep.host}:{ep.tm_port}",
         "robot_modbus": f"{ep.host}:{ep.modbus_port}",
         "servo": ep.servo,
         **commissioned_settings(plan.robot.config.tm).summary(),
     })
     return summary
+
+
+def _spread(values: Any) -> dict[str, float] | None:
+    """min, median and max of a few counts (None when there are none)."""
+    if not len(values):
+        return None
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    return {"min": float(v.min()), "median": float(np.median(v)), "max": float(v.max())}
 
 
 def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any] | None:
