@@ -10,7 +10,7 @@ tool:
   adapter_length_m: null      # flange -> instrument reference (P); URDF nominal 0.12
   jaw_tip_offset_m: null      # [x, y, z] jaw tip in the yaw (jaw_link) frame; URDF nominal [0, 0, 0.0102]
 
-# TMflow listen node and Modbus TCP state server (REFERENCE.md section 3).
+# TMflow listen node and Modbus TCP state server (docs/hardware.md).
 tm:
   listen_port: 5890
   modbus_port: 502
@@ -30,7 +30,7 @@ servo:
   timeout_s: 0.2
   counts_per_rad: 2607.5945876176133   # 14-bit absolute encoder, 16384 counts/rev, disc direct drive
   zero_counts: [0, 0, 0, 0]   # counts at disc angle 0 (written by servo-zero calibration)
-  disc_limit_rad: 3.0         # +-171.9 deg, inside the +-172 deg disc travel (REFERENCE.md section 2)
+  disc_limit_rad: 3.0         # +-171.9 deg, inside the +-172 deg disc travel (docs/hardware.md "2. The EndoWrist")
   max_speed_rad_s: 6.0        # disc speed limit the drives are set to
   grip_jaw_rad: -0.35         # jaw held 20 deg squeezed past closed: a firm needle grip (dVRK range -40..80 deg)
   watchdog_s: 0.1             # no target for this long: the drive holds (written to the drives by `suture run`)
@@ -43,7 +43,7 @@ servo:
     fault_mask: 1             # bit 0 = fault
     watchdog_mask: 2          # bit 1 = held by the command watchdog (cleared by enabling again)
 
-# Joint-to-disc coupling of the LND 400006 (REFERENCE.md section 2, from the dVRK tool file):
+# Joint-to-disc coupling of the LND 400006 (docs/hardware.md "2. The EndoWrist", from the dVRK tool file):
 # a = joint_to_disc q with q = (roll, pitch, yaw, jaw) [rad], a = (a4, a5, a6, a7) [rad].
 # Joint 6 rolls the whole instrument, so the roll disc is held at zero.
 coupling:

@@ -201,7 +201,7 @@
 
   <!-- ===================== EndoWrist wrist (dVRK LND 400006 numbers) ===================== -->
   <!-- R_6'^8 = Rz(q6) Rx(-q7) Ry(q8): the paper's Rz(q6) Rx(alpha7 - q7) Rz(q8) Rx(alpha8), alpha7 = -pi/2,
-       alpha8 = pi/2 (DESIGN.md step 4). The link inertias include the disc drives' reflected inertia. -->
+       alpha8 = pi/2 (docs/method.md "2. Planning a throw"). The link inertias include the disc drives' reflected inertia. -->
   <joint name="wrist_pitch" type="revolute">
     <parent link="shaft_end"/>
     <child link="wrist_pitch_link"/>

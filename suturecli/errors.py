@@ -1,4 +1,4 @@
-"""One exception root for suturecli; each class carries the CLI exit code (DESIGN.md "Conventions").
+"""One exception root for suturecli; each class carries the CLI exit code (docs/method.md "6. Exit codes and infeasibility").
 
 Exit codes: 0 done and within the task's acceptance limits; 1 well-formed but infeasible, or outside the
 limits (its summary.json and figures are still written); 2 malformed input or usage; 3 hardware or safety

@@ -136,7 +136,7 @@ def test_wrist_jogs_slowly_and_recovers_the_servo_zero(monkeypatch, tmp_path):
     window = np.searchsorted(t, t + 0.1)  # 100 ms windows: quantisation and scheduling jitter average out
     ok = window < len(t)
     speed = np.abs(pitch_yaw[window[ok]] - pitch_yaw[ok]) / (t[window[ok]] - t[ok])[:, None]
-    jog_limit = 0.1 * em.servo_cfg.max_speed_rad_s * 1.0186 + 0.05  # pitch = 1.0186 a5 (REFERENCE.md 2)
+    jog_limit = 0.1 * em.servo_cfg.max_speed_rad_s * 1.0186 + 0.05  # pitch = 1.0186 a5 (docs/hardware.md "2. The EndoWrist")
     assert speed.max() < jog_limit
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# REFERENCE.md section 1: standard DH rows (off, d, a, alpha), T_i = Rz(q+off) Tz(d) Tx(a) Rx(alpha).
+# docs/hardware.md "1. The TM5-700 arm": standard DH rows (off, d, a, alpha), T_i = Rz(q+off) Tz(d) Tx(a) Rx(alpha).
 DH = [
     (0.0, 0.1452, 0.0, -math.pi / 2),
     (-math.pi / 2, 0.0, 0.329, 0.0),
@@ -66,7 +66,7 @@ def test_urdf_forward_kinematics_equals_the_dh_table(kin):
 
 
 def test_joint_limits_match_the_reference(robot):
-    """Position, speed and effort limits are those of REFERENCE.md (TM5-700 and LND 400006)."""
+    """Position, speed and effort limits are those of docs/hardware.md "1. The TM5-700 arm" and "2. The EndoWrist"."""
     lim = robot.limits
     deg = np.radians
     np.testing.assert_allclose(lim.upper, deg([270, 180, 155, 180, 180, 270, 80, 80]), atol=1e-9)

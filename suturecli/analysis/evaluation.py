@@ -104,7 +104,7 @@ class BodyWall(NamedTuple):
 
 
 def body_wall(plan: Plan, trace: ToolTrace, q: np.ndarray) -> BodyWall:
-    """The body-wall checks of DESIGN.md "The surgical sequence" on a traced motion."""
+    """The body-wall checks of docs/method.md "3. The surgical sequence" on a traced motion."""
     task = plan.loaded.task
     needle = needle_points_in_jaw(task.needle.radius, np.radians(task.needle.arc_deg),
                                   np.radians(task.needle.grasp_deg), NEEDLE_SAMPLES)

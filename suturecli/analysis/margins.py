@@ -1,6 +1,6 @@
 """How comfortably a plan does its task: the margins of one candidate port, and the score that ranks them.
 
-- joint-limit margin: the plan's `joint_limit_margin_min_rad` (all eight joints, DESIGN.md "Metrics");
+- joint-limit margin: the plan's `joint_limit_margin_min_rad` (all eight joints, docs/method.md "5. Metrics");
 - manipulability p = sqrt(det(J J^T)) (eq. 22) of the full-rank RCM Jacobian (eq. 6), its minimum over the
   solved waypoints of the segments driven by the RCM task (eq. 1-7). Along the port's line (insertion,
   retraction) the line task applies instead and p is not defined there, as in `suture sim`;

@@ -1,4 +1,4 @@
-"""The metrics every command reports the same way (DESIGN.md "Metrics")."""
+"""The metrics every command reports the same way (docs/method.md "5. Metrics")."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ runs alone at the end (three short throws and a three-throw task ran 1.45x faste
 one, not 1.6x). Longest first (Graham's LPT rule) keeps the workers busy to within one short job of each
 other. The estimate only has to rank the jobs of one batch, so it is cheap: no planning, only the task.
 
-Planned duration (DESIGN.md "Phases"), dock to dock: the throws and the transfers between them at their
+Planned duration (docs/method.md "3. The surgical sequence"), dock to dock: the throws and the transfers between them at their
 set durations, the needle's back-out before the retraction (a transfer), and per docking move (insertion
 and retraction) the travel along the port's line at `docking.speed_m_s` with its speed ramps and the wrist
 opening or closing (timed by the jaw and needle points at that speed, `planning.docking`). The line runs

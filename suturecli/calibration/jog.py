@@ -1,7 +1,7 @@
 """Jogging the EndoWrist discs by hand, slowly and inside their limits, to record the straight pose.
 
 A jog changes one wrist joint (pitch, yaw or jaw) by a step: the disc targets follow through the
-coupling a = M q (REFERENCE.md section 2), are checked against `servo.disc_limit_rad`, and are sent as
+coupling a = M q (docs/hardware.md "2. The EndoWrist"), are checked against `servo.disc_limit_rad`, and are sent as
 a ramp at `speed_fraction * servo.max_speed_rad_s`, so a drive never gets a large step to chase at its
 full speed. The drives are enabled only after their targets are set to their measured positions, and
 are held (ServoClient.hold) when the session ends, whatever the reason.

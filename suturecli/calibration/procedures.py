@@ -25,7 +25,7 @@ from .frames import jaw_tip_placement, shaft_lines_from_joints, yaw_frames_from_
 from .summary import pivot_summary, trocar_summary, wrist_summary
 
 # Sanity bounds (defaults of the CLI options). A shaft in a cannula wobbles by well under a millimetre;
-# the da Vinci's own localisation accuracy is about 1 mm RMS (REFERENCE.md section 5).
+# the da Vinci's own localisation accuracy is about 1 mm RMS (docs/method.md "8. Accuracy anchors").
 TROCAR_MAX_RMS_M = 1.0e-3
 TROCAR_MAX_SIGMA_M = 0.5e-3
 TIP_MAX_RMS_M = 0.5e-3

@@ -1,7 +1,7 @@
 """Servo zero offsets of the EndoWrist discs from recordings with the instrument straight.
 
 With the wrist straight (pitch = yaw = 0) and the jaw at a known angle (closed: 0), the discs must sit
-at a_ref = M (roll, 0, 0, jaw_ref) through the joint-to-disc coupling M (REFERENCE.md section 2). A
+at a_ref = M (roll, 0, 0, jaw_ref) through the joint-to-disc coupling M (docs/hardware.md "2. The EndoWrist"). A
 drive reports raw counts c = zero + a cpr, so the zero of disc k is
 
     zero_k = mean_i(c_ik) - a_ref_k cpr        (k = pitch disc a5, blade discs a6, a7).

@@ -7,7 +7,7 @@ beyond a joint's position or speed limit puts the robot in error instead of movi
 
 PVT may arrive in pieces: a block that opens PVT mode (`PVTEnter(0)` + points), blocks of points only,
 and one that closes it (`PVTExit()`). Points that arrive while the trajectory runs are appended to it, so
-the arm does not stop between packets. Stated assumptions (REFERENCE.md leaves them undocumented):
+the arm does not stop between packets. Stated assumptions (docs/hardware.md "11. What the documentation leaves open"):
 
 - **Queue run dry.** When the last queued point is reached while PVT mode is still open, the controller
   brings every joint to rest along its current direction at the stop deceleration, all joints together
@@ -28,7 +28,7 @@ import numpy as np
 ERR_JOINT_LIMIT = 0x1001
 ERR_SPEED_LIMIT = 0x1002
 ERR_ESTOP = 0x2001
-QUERYABLE_TAGS = 4  # TMSTA 01 knows only the last four tags (REFERENCE.md section 3)
+QUERYABLE_TAGS = 4  # TMSTA 01 knows only the last four tags (docs/hardware.md)
 
 
 @dataclass

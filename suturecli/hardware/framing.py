@@ -1,4 +1,4 @@
-"""TM packet framing `$HEADER,LEN,DATA,*CS\\r\\n` (REFERENCE.md section 3), shared by client and emulator.
+"""TM packet framing `$HEADER,LEN,DATA,*CS\\r\\n` (docs/hardware.md), shared by client and emulator.
 
 LEN is the UTF-8 byte length of DATA; CS is the XOR of every byte after `$` up to and including the
 comma before `*`, as two hex digits (either case accepted, upper case sent). DATA may hold commas and

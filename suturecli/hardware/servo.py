@@ -1,6 +1,6 @@
 """EndoWrist disc servos: the joint-to-disc coupling, counts, and a Modbus client for the four drives.
 
-Discs a4..a7 drive roll, pitch and the two blades (REFERENCE.md section 2). Joint 6 of the arm rolls
+Discs a4..a7 drive roll, pitch and the two blades (docs/hardware.md "2. The EndoWrist"). Joint 6 of the arm rolls
 the whole instrument, so the roll disc is held at zero; q7 = wrist pitch, q8 = wrist yaw, and the jaw
 is held at the robot file's grip angle.
 """

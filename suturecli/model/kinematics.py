@@ -1,6 +1,6 @@
 """Forward kinematics and point Jacobians of the tool, all through Pinocchio.
 
-Points along the tool (DESIGN.md "The system"): P = instrument_base (start of the shaft on the flange
+Points along the tool (docs/method.md "1. The instrument and its points"): P = instrument_base (start of the shaft on the flange
 axis), P_tool = shaft_end (wrist-pitch axis), jaw tip. P and P_tool do not depend on q6..q8.
 """
 
@@ -109,7 +109,7 @@ class Kinematics:
 
 
 def needle_tip_offset(radius: float, grasp_rad: float) -> np.ndarray:
-    """Needle tip in the jaw frame: circle centre at -r x8 in the x8-y8 plane (DESIGN.md).
+    """Needle tip in the jaw frame: circle centre at -r x8 in the x8-y8 plane (docs/method.md "1. The instrument and its points").
 
     The tip leads the grasp by `grasp_rad` along the direction of travel, which is -y8 (the arc of
     eq. 28 with the paper's n of eq. 27 runs f -> g with decreasing theta, and y8 = z8 x x8 points
@@ -125,7 +125,7 @@ def needle_points_in_jaw(radius: float, arc_rad: float, grasp_rad: float, n: int
 
 
 def rcm_distance(p_P: np.ndarray, p_tool: np.ndarray, trocar: np.ndarray) -> float:
-    """Distance from the trocar to the segment [p_P, p_tool] (the shaft: DESIGN.md "Metrics")."""
+    """Distance from the trocar to the segment [p_P, p_tool] (the shaft: docs/method.md "5. Metrics")."""
     axis = p_tool - p_P
     lam = float(np.clip((trocar - p_P) @ axis / (axis @ axis), 0.0, 1.0))
     return float(np.linalg.norm(trocar - (p_P + lam * axis)))
@@ -136,7 +136,7 @@ def pose_rcm_error(pose: ToolPose, trocar: np.ndarray) -> float:
 
     The centre line is the shaft [P, P_tool] continued by the wrist links [P_tool, yaw axis] and
     [yaw axis, jaw tip]. Whenever the wrist-pitch axis is past the trocar (all of suturing) this is
-    the shaft distance of DESIGN.md "Metrics"; while the straight wrist passes the port during
+    the shaft distance of docs/method.md "5. Metrics"; while the straight wrist passes the port during
     insertion it is the distance to the part of the instrument that is in the port.
     """
     return min(rcm_distance(pose.p_base_P, pose.p_base_tool, trocar),

@@ -1,6 +1,6 @@
 """Robot files: the robot YAML (calibration and hardware settings) and the URDF it points to.
 
-The URDF is the one kinematic and dynamic description (DESIGN.md "Conventions"); the YAML's `tool`
+The URDF is the one kinematic and dynamic description (docs/method.md "1. The instrument and its points"); the YAML's `tool`
 section only patches the two calibrated fixed joints before Pinocchio or PyBullet reads it.
 """
 
@@ -36,7 +36,7 @@ class ToolSection(_Section):
 
 
 class TmSection(_Section):
-    """The TM5-700's TMflow listen node and Modbus state server (REFERENCE.md section 3)."""
+    """The TM5-700's TMflow listen node and Modbus state server (docs/hardware.md)."""
 
     listen_port: int = Field(default=5890, ge=1, le=65535, description="listen-node TCP port")
     modbus_port: int = Field(default=502, ge=1, le=65535, description="Modbus TCP state server port")

@@ -1,2 +1,2 @@
-"""The planning pipeline of `suture plan` (DESIGN.md steps 1-6): arc, wrist, RCM, compensation,
+"""The planning pipeline of `suture plan` (docs/method.md "2. Planning a throw"): arc, wrist, RCM, compensation,
 waypoints, start configuration, trajectory, and the planner that chains them."""

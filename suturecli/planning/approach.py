@@ -1,4 +1,4 @@
-"""The approach from wherever the arm is to the dock pose, outside the body (DESIGN.md "Phases").
+"""The approach from wherever the arm is to the dock pose, outside the body (docs/method.md "3. The surgical sequence").
 
 `suture run` moves there by joint PTP moves (straight lines in joint space, which is how the TM's "JPP"
 PTP interpolates). A direct move can sweep the instrument through the body far from the port (a

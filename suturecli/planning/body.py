@@ -1,4 +1,4 @@
-"""The body wall and where the instrument is relative to it (DESIGN.md "The surgical sequence").
+"""The body wall and where the instrument is relative to it (docs/method.md "3. The surgical sequence").
 
 The body is the region below the wall plane through the trocar (outward normal `body.normal`, by
 default the tissue normal) within `body.radius_m` of the trocar measured along the wall. Invariant:

@@ -1,7 +1,7 @@
 """Tip compensation by recursion (eq. 37-38), with the earlier corrections accumulated.
 
 As printed, eq. 38 restarts from the target each time (x(k+1) = x_circle + e(k)), which drops the
-earlier corrections; here cmd_{k+1} = cmd_k + e_k (DESIGN.md step 5).
+earlier corrections; here cmd_{k+1} = cmd_k + e_k (docs/method.md "Tip compensation").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Docking, insertion and retraction (DESIGN.md "Phases"; task sections `docking`, `body`).
+"""Docking, insertion and retraction (docs/method.md "3. The surgical sequence"; task sections `docking`, `body`).
 
 For a throw whose first pose has its shaft through the trocar, the port's line L runs from the trocar
 along that shaft. The instrument docks on L outside the body with the wrist straight, inserts along L

@@ -1,4 +1,4 @@
-"""The shaft on a fixed line through the trocar: docking, insertion and retraction (DESIGN.md "Phases").
+"""The shaft on a fixed line through the trocar: docking, insertion and retraction (docs/method.md "3. The surgical sequence").
 
 While the instrument moves along the port's axis the RCM task of eq. 1-7 degenerates: when P_tool
 passes the trocar, lambda -> 1 and J_RCM -> J_tool, so |det J| ~ (1 - lambda)^3 -> 0. Along a line the

@@ -1,4 +1,4 @@
-"""The kinematic suturing pipeline of `suture plan` (DESIGN.md steps 1-6).
+"""The kinematic suturing pipeline of `suture plan` (docs/method.md "2. Planning a throw").
 
 arc (eq. 24-31) -> jaw targets (eq. 32-33) -> RCM DLS for q1..q5 (eq. 1-7, 19-23) -> wrist solver
 for q6..q8 (eq. 34-36) -> tip compensation (eq. 37-38) -> smooth trajectory at the control rate.

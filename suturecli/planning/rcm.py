@@ -1,6 +1,6 @@
 """RCM-constrained damped-least-squares control of q1..q5 (eq. 1-7, 19-23).
 
-Full-rank form (DESIGN.md step 3 "Trap"): the unknowns are q1..q5 plus lambda, the position of the
+Full-rank form (docs/method.md "2. Planning a throw", the full-rank RCM task): the unknowns are q1..q5 plus lambda, the position of the
 RCM point along the shaft, so J is a square 6x6 matrix and p = sqrt(det(J J^T)) = |det J| is
 positive away from singular poses. The lambda-dot column is (P_tool - P) [m]; joint columns in m/rad.
 """

@@ -1,4 +1,4 @@
-"""Backing a stopped run out of the body along the way it came (DESIGN.md "Recovery").
+"""Backing a stopped run out of the body along the way it came (docs/method.md "7. Execution").
 
 From the measured pose, found on the plan: stopped in a throw, the needle backs out along its own arc to
 the throw's first pose and the instrument retracts from there as a plan's retraction does (along the

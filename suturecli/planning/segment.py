@@ -1,4 +1,4 @@
-"""Segments of a plan and the surgical phases they belong to (DESIGN.md "Phases").
+"""Segments of a plan and the surgical phases they belong to (docs/method.md "3. The surgical sequence").
 
 A plan is a chain of segments, each solved at its waypoints and sampled at rest at both ends, so the
 chain is C2 at every boundary: the insertion (dock pose -> wrist opening -> first stitch), the throws and

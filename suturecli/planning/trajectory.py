@@ -1,4 +1,4 @@
-"""Smooth joint trajectories on the control-rate grid (DESIGN.md step 6)."""
+"""Smooth joint trajectories on the control-rate grid (docs/method.md "Trajectory")."""
 
 from __future__ import annotations
 

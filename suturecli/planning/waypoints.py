@@ -1,4 +1,4 @@
-"""Steps 3-5 of the pipeline for every waypoint of a segment (DESIGN.md): RCM position of q1..q5
+"""Steps 3-5 of the pipeline for every waypoint of a segment (docs/method.md "2. Planning a throw"): RCM position of q1..q5
 (eq. 1-7), wrist q6..q8 (eq. 34-36), inside the tip compensation loop (eq. 37-38).
 
 Iterations 1 and 2 (cmd_0 = target, then the large first correction) run waypoint by waypoint, each

@@ -1,7 +1,7 @@
 """Candidate trocars: a square grid on the body wall around the task's trocar.
 
 The wall is the plane through the task's trocar with the body's outward normal (`body.normal`, by default
-the tissue normal; DESIGN.md "The surgical sequence"). In-plane axes: u is the base x axis projected onto
+the tissue normal; docs/method.md "3. The surgical sequence"). In-plane axes: u is the base x axis projected onto
 the wall (the base y axis when x is nearly normal to it), v = n x u. The grid has spacing `step_m` and keeps
 the points within `radius_m` of the task's trocar; its centre (u, v) = (0, 0) is the task's trocar itself.
 """

@@ -1,6 +1,6 @@
 """The PyBullet plant: the robot under torque control, gravity, a tissue block and the needle.
 
-DESIGN.md "Dynamics and control": the plant is PyBullet in torque-control mode, loaded from the same
+docs/method.md "4. Dynamics and control": the plant is PyBullet in torque-control mode, loaded from the same
 URDF as everything else (`scene.plant_urdf`), fixed base, PyBullet's default velocity motors switched
 off. PyBullet integrates semi-implicit Euler (v += a dt, then q += v dt) at the control rate.
 """

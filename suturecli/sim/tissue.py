@@ -4,7 +4,7 @@ Lumped-parameter model ("Modeling of needle-tissue interaction forces during sur
 ICRA 2012, doi 10.1109/ICRA.2012.6224756). Equation numbers (T1..T8) are this module's; the paper's
 terms are named. The tissue is a slab below the surface plane (point p0, unit normal n, thickness d).
 
-Geometry, in the jaw frame (DESIGN.md "The system", `kinematics.needle_points_in_jaw`): the needle is a
+Geometry, in the jaw frame (docs/method.md "1. The instrument and its points", `kinematics.needle_points_in_jaw`): the needle is a
 circle of the real radius r = scale * r_planned, centre -r x8, in the x8-y8 plane. A needle point at arc
 length s behind the tip has angle a = beta - s/r (beta = grasp angle, s in [0, r * arc]) and
 

@@ -33,7 +33,7 @@ class Tissue(_Section):
 
 
 class Needle(_Section):
-    """Circular needle held at the jaw tip (DESIGN.md "The system")."""
+    """Circular needle held at the jaw tip (docs/method.md "1. The instrument and its points")."""
 
     radius: Real = Field(gt=0.0, le=0.1, description="needle radius [m]")
     arc_deg: Real = Field(default=180.0, gt=0.0, le=360.0, description="needle arc length [deg]")
@@ -80,7 +80,7 @@ class Compensation(_Section):
 
 
 class Acceptance(_Section):
-    """Limits a plan must meet for exit 0 (DESIGN.md "Metrics")."""
+    """Limits a plan must meet for exit 0 (docs/method.md "5. Metrics")."""
 
     tip_error_m: Real = Field(default=1e-6, gt=0.0, description="largest needle-tip error of the plan [m]")
     rcm_error_m: Real = Field(default=1e-6, gt=0.0, description="largest RCM error with the instrument in the body [m]")
@@ -147,7 +147,7 @@ class SimAcceptance(_Section):
 
 
 class Sim(_Section):
-    """`suture sim`: PyBullet plant, computed torque (eq. 12-18) and the outer loop (DESIGN.md)."""
+    """`suture sim`: PyBullet plant, computed torque (eq. 12-18) and the outer loop (docs/method.md "4. Dynamics and control")."""
 
     rate_hz: Real = Field(default=1000.0, ge=100.0, le=20_000.0, description="control and physics rate [Hz]")
     control: Literal["task", "joint"] = Field(
@@ -201,7 +201,7 @@ class RunLimits(_Section):
 
 
 class Body(_Section):
-    """The patient's body (DESIGN.md "The surgical sequence"): below the wall plane through the trocar,
+    """The patient's body (docs/method.md "3. The surgical sequence"): below the wall plane through the trocar,
     on the tissue's side, within `radius_m` of the trocar measured along the wall (a cylinder about the
     wall normal through the trocar)."""
 
@@ -211,7 +211,7 @@ class Body(_Section):
 
 
 class Docking(_Section):
-    """Dock on the port, insert along its axis, and retract the same way (DESIGN.md "Phases")."""
+    """Dock on the port, insert along its axis, and retract the same way (docs/method.md "3. The surgical sequence")."""
 
     standoff_m: Real = Field(default=0.02, ge=0.0, le=0.5,
                              description="jaw tip and needle at least this far outside the wall at the dock pose [m]")

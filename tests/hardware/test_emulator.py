@@ -1,6 +1,6 @@
 """The loopback emulator: listen node, Modbus state table, motion, faults, API.
 
-Conformance with REFERENCE.md s.3, the data timeout, streamed PVT, the servo arm and the drive watchdog
+Conformance with docs/hardware.md, the data timeout, streamed PVT, the servo arm and the drive watchdog
 have their own files (test_emulator_*.py).
 """
 

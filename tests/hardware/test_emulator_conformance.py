@@ -1,4 +1,4 @@
-"""The emulator's listen node against REFERENCE.md s.3, checked with an independent client written here.
+"""The emulator's listen node against docs/hardware.md, checked with an independent client written here.
 
 `ThirdPartyClient` frames and parses packets itself (its own LEN and checksum code, not framing.py) and
 does what third-party TM libraries do: connect, TMSTA 00 and take the next packet as the answer, send
@@ -25,7 +25,7 @@ GOAL_DEG = [10.0, -15.0, 20.0, -5.0, 30.0, 45.0]
 
 
 class ThirdPartyClient:
-    """A minimal TM listen-node client built from REFERENCE.md's framing alone."""
+    """A minimal TM listen-node client built from the framing of docs/hardware.md alone."""
 
     def __init__(self, port: int, timeout_s: float = 2.0) -> None:
         self.sock = socket.create_connection(("127.0.0.1", port), timeout=timeout_s)
@@ -214,7 +214,7 @@ def test_tmsct_replies(ideal_emulator, data, reply):
     ids=["packet", "checksum", "header", "data", "tmsta-data"],
 )
 def test_cperr_codes(ideal_emulator, wire, code):
-    """Bad packets are answered CPERR 01 packet, 02 checksum, 03 header, 04 data (REFERENCE.md s.3)."""
+    """Bad packets are answered CPERR 01 packet, 02 checksum, 03 header, 04 data (docs/hardware.md)."""
     with ThirdPartyClient(ideal_emulator.tm_port) as tp:
         tp.sock.sendall(wire)
         assert tp.next_packet() == ("CPERR", code)
@@ -229,7 +229,7 @@ def test_outside_the_node_tmsct_is_f1_and_tmsta_00_false(ideal_emulator):
 
 
 def test_reference_vectors_frame_identically():
-    """The test client's own framing reproduces REFERENCE.md's verified vectors (so it is a fair judge)."""
+    """The test client's own framing reproduces the verified vectors of docs/hardware.md "3. Framing" (so it is a fair judge)."""
     assert ThirdPartyClient.frame("TMSCT", '1,ChangeBase("RobotBase")') == b'$TMSCT,25,1,ChangeBase("RobotBase"),*08\r\n'
     assert ThirdPartyClient.frame("TMSCT", "1,PVTEnter(0)") == b"$TMSCT,13,1,PVTEnter(0),*45\r\n"
     assert ThirdPartyClient.frame("TMSTA", "01,15") == b"$TMSTA,5,01,15,*6F\r\n"

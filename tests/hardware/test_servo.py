@@ -186,5 +186,5 @@ def test_servo_rtu_without_pyserial_or_device_is_one_error(robot):
 
 
 def test_disc_limit_is_inside_the_published_travel(robot):
-    """The configured disc limit stays inside the +-172 deg disc travel of REFERENCE.md."""
+    """The configured disc limit stays inside the +-172 deg disc travel of docs/hardware.md "2. The EndoWrist"."""
     assert robot.config.servo.disc_limit_rad < math.radians(172.0)

@@ -1,4 +1,4 @@
-"""TM packet framing: REFERENCE.md's verified vectors, split and merged reads, bad packets."""
+"""TM packet framing: the verified vectors of docs/hardware.md "3. Framing", split and merged reads, bad packets."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ VECTORS = [
 
 @pytest.mark.parametrize(("header", "data", "wire"), VECTORS)
 def test_encode_matches_verified_vector(header, data, wire):
-    """Encoding header and data gives REFERENCE.md's verified packet byte for byte."""
+    """Encoding header and data gives the verified packet of docs/hardware.md "3. Framing" byte for byte."""
     assert encode_packet(header, data) == wire
 
 
