@@ -167,13 +167,16 @@ def approach(run: RunState, speed_fraction: float, route: Route) -> Breach | Non
     return None
 
 
-def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None]) -> Breach | None:
-    """Sample, supervise and `step` until `done`; the discs keep receiving their last target meanwhile."""
+def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None],
+                    missing: Callable[[], str] = lambda: "") -> Breach | None:
+    """Sample, supervise and `step` until `done`; the discs keep receiving their last target meanwhile.
+    On timeout the breach says what was `missing`."""
     with run.loop_feeds():
-        return _supervised_wait(run, done, limit_s, step)
+        return _supervised_wait(run, done, limit_s, step, missing)
 
 
-def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None]) -> Breach | None:
+def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None],
+                     missing: Callable[[], str]) -> Breach | None:
     deadline = run.now() + limit_s
     while True:
         fb, _, _, _ = sample(run, True, 0.0, None)
@@ -186,7 +189,8 @@ def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, st
         if done():
             return None
         if run.now() > deadline:
-            return Breach("approach_timeout", f"dock pose not reached within {limit_s:.1f} s")
+            why = missing()
+            return Breach("approach_timeout", f"dock pose not reached within {limit_s:.1f} s" + (f" ({why})" if why else ""))
         time.sleep(0.002)
 
 
@@ -203,10 +207,17 @@ def arm_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach 
     expect = 1.875 * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
     wait = TagWait(run, tag, run.now() + expect)
 
-    def arrived() -> bool:  # a tag alone could be a stale report: the arm must be at the target too
-        return wait.reported() and float(np.max(np.abs(run.last_q[:6] - target[:6]))) <= AT_START_RAD
+    def off() -> float:
+        return float(np.max(np.abs(run.last_q[:6] - target[:6])))
 
-    return supervised_wait(run, arrived, 2.0 * expect + 5.0, wait.step)
+    def arrived() -> bool:  # a tag alone could be a stale report: the arm must be at the target too
+        return wait.reported() and off() <= AT_START_RAD
+
+    def missing() -> str:
+        tag_said = "reported" if wait.reported() else "neither pushed nor answered by TMSTA 01"
+        return f"PTP queue tag {tag} {tag_said}; arm {np.degrees(off()):.3f} deg from its target"
+
+    return supervised_wait(run, arrived, 2.0 * expect + 5.0, wait.step, missing)
 
 
 def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
@@ -228,7 +239,7 @@ def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breac
         return float(np.max(np.abs(links.servo.read_state().discs_rad - goal))) < DISC_AT_START_RAD
 
     limit_s = 2.0 * float(np.max(np.abs(now - goal))) / disc_speed + 5.0
-    return supervised_wait(run, reached, limit_s, ramp)
+    return supervised_wait(run, reached, limit_s, ramp, lambda: "the wrist's discs short of their target")
 
 
 def follow_path(run: RunState) -> tuple[bool, Breach | None]:

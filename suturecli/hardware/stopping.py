@@ -15,6 +15,8 @@ import threading
 import time
 from collections.abc import Iterator
 
+import numpy as np
+
 from ..errors import HardwareError
 from .commissioning import CommissionedSettings
 from .links import Links
@@ -23,7 +25,8 @@ from .tm_listen import ListenNodeLeft, TmListenClient
 from .tm_script import PVT_EXIT, STOP_PRIORITY, STOP_QUEUED, stop_clear_line
 from .tm_state import TmStateClient
 
-REST_WINDOW_S = 0.03  # joint registers unchanged this long: the arm is at rest
+REST_WINDOW_S = 0.03  # the arm's joints judged over this long
+REST_RAD_S = 2e-3  # every joint slower than this over the window: at rest (a servo's settling tail, encoder noise)
 READ_PERIOD_S = 0.005
 
 
@@ -78,29 +81,33 @@ def emergency_stop(links: Links, settings: CommissionedSettings, reply_timeout_s
 
 def _await_rest(links: Links, sids: list[str | None], t_stop: float,
                 deadline: float) -> tuple[float | None, list[str]]:
-    """Read the arm's joints until they rest (unchanged REST_WINDOW_S) or the deadline, or until every stop
-    script was refused; collect the stop replies meanwhile. Returns (seconds from t_stop to the last joint
-    change, None if not at rest) and the answers ('ok', 'error', 'refused', 'none')."""
+    """Read the arm's joints until they rest (every joint slower than REST_RAD_S over REST_WINDOW_S) or the
+    deadline, or until every stop script was refused while the arm moves; collect the stop replies meanwhile.
+    Returns (seconds from t_stop to the start of the resting window, None if not at rest) and the answers
+    ('ok', 'error', 'refused', 'none')."""
     listen = links.listen
     answers = ["none" if sid is None else "pending" for sid in sids]
-    last, changed, reads, moving = None, t_stop, 0, False
+    reads: list[tuple[float, np.ndarray]] = []  # (time, q1..q6 [rad]) of every read
+    moving = False
     while True:
         answers = _collect(listen, sids, answers)
         now = time.monotonic()
         try:
-            regs = links.state.read_joint_registers() if links.state is not None else None
+            q = links.state.read_joints_rad() if links.state is not None else None
         except HardwareError:
-            regs = None
-        if regs is not None:
-            reads += 1
-            if regs != last:
-                moving = last is not None  # a change between two reads: the arm moves
-                last, changed = regs, now
-            elif reads >= 3 and now - changed >= REST_WINDOW_S:
-                return changed - t_stop, [a if a != "pending" else "none" for a in answers]
+            q = None
+        if q is not None:
+            reads.append((now, q))
+            old = [(t, v) for t, v in reads if now - t >= REST_WINDOW_S]
+            if old:
+                t_old, q_old = old[-1]
+                speed = float(np.max(np.abs(q - q_old))) / (now - t_old)
+                if speed < REST_RAD_S:
+                    return t_old - t_stop, [a if a != "pending" else "none" for a in answers]
+                moving = True
         refused = all(a in ("error", "refused", "none") for a in answers)
         # Refused everywhere and seen moving (or unreadable): nothing will stop it but the coil; do not wait.
-        if now >= deadline or (refused and (moving or regs is None)):
+        if now >= deadline or (refused and (moving or q is None)):
             return None, [a if a != "pending" else "none" for a in answers]
         time.sleep(READ_PERIOD_S)
 
