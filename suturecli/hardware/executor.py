@@ -114,12 +114,13 @@ def execute(
                    BodyMonitor(plan.loaded.task), settings)
     path_streamer(run, 0)  # run.min_points_per_packet must fit run.lookahead_s: refused before connecting
     keeper: NodeKeeper | None = None
-    try:
-        links.connect_listen()
-        keeper = NodeKeeper(links.listen, settings.tmsta_keeps_node_alive, run.silence_s)
-        keeper.start()
-        speed_fraction = min(task_run.speed_fraction_approach, cfg.tm.approach_speed_fraction)
-        with realtime_priority(task_run.realtime_priority) as scheduling:
+    speed_fraction = min(task_run.speed_fraction_approach, cfg.tm.approach_speed_fraction)
+    # Real-time from the connection on: the keeper thread inherits it, so a loaded PC cannot starve the node.
+    with realtime_priority(task_run.realtime_priority) as scheduling:
+        try:
+            links.connect_listen()
+            keeper = NodeKeeper(links.listen, settings.tmsta_keeps_node_alive, run.silence_s)
+            keeper.start()
             try:
                 with keeper.watching():  # connect, checks and the prompt: the keeper feeds the node and watches
                     links.connect_state_and_servo()
@@ -133,10 +134,10 @@ def execute(
             run.entries, run.t0, run.keeper = links.listen.node_entries, time.monotonic(), keeper
             with keeper.feeding():  # between the loops (which feed the node themselves) the keeper does
                 return _drive(run, speed_fraction, route, keeper)
-    finally:
-        if keeper is not None:
-            keeper.close()
-        links.close()
+        finally:
+            if keeper is not None:
+                keeper.close()
+            links.close()
 
 
 def _checks(run: RunState, recovering: bool) -> tuple[np.ndarray, Route]:
