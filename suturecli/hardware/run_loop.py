@@ -180,7 +180,7 @@ def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, st
     deadline = run.now() + limit_s
     while True:
         fb, _, _, _ = sample(run, True, 0.0, None)
-        breach = run.supervisor.check(fb, on_path=False) or heartbeat(run)
+        breach = heartbeat(run) or run.supervisor.check(fb, on_path=False)
         if breach:
             return breach
         step()
@@ -276,7 +276,8 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
         if not run.moved and run.now() - accepted > START_TIMEOUT_S:
             return False, Breach("feedback_stale", f"arm did not start {START_TIMEOUT_S:g} s after the trajectory was accepted")
         s_now = s + tracker.rate() * (run.now() - t_read)  # where the arm is by now: the loop may have stalled
-        breach = run.supervisor.check(fb, on_path=True) or top_up_stream(run, streamer, s, s_now, pending) or heartbeat(run)
+        # The node first: its exit stops the arm, which then breaches tracking or the stream as a consequence.
+        breach = heartbeat(run) or run.supervisor.check(fb, on_path=True) or top_up_stream(run, streamer, s, s_now, pending)
         if breach is None and streamer.closed:
             breach = _end_reported(run, end, s, tag)
         if breach:
@@ -325,16 +326,21 @@ def _end_reported(run: RunState, end: TagWait, s: float, tag: int) -> Breach | N
 def top_up_stream(run: RunState, streamer: PvtStreamer, s: float, s_now: float,
             pending: list[tuple[str, list[str]]]) -> Breach | None:
     """Top the controller's queue up to the look-ahead past the measured plan time s; if by now (s_now) the
-    queue is about to run dry, stop the run deliberately rather than let the arm stall mid-throw."""
+    queue is about to run dry even so, stop the run deliberately rather than let the arm stall mid-throw.
+
+    The top-up goes first: packets of several points let the queue fall to the look-ahead less one packet
+    before it is topped up, and a slow sample must not stop a run that this top-up keeps fed. Only a queue
+    already inside its last segment is too late to top up."""
     lst = run.links.listen
     pending[:] = [(sid, lines) for sid, lines in pending if lst.check_reply(sid, lines) is None]
-    if streamer.running_dry(s_now):
-        return Breach("stream", f"only {streamer.queued_ahead_s(s_now) * 1e3:.0f} ms of motion left queued ahead of "
-                                f"the arm at plan t = {s_now:.3f} s: the control PC fell behind (stopped before the arm "
-                                f"runs dry)")
-    piece = streamer.next(s)
+    late = not streamer.closed and streamer.queued_ahead_s(s_now) < streamer.segment_s
+    piece = None if late else streamer.next(s)
     if piece is not None:
         if streamer.closed:  # this packet queues the end tag: from now on its report counts
             lst.expect_tag(streamer.end_tag)
         pending.append((lst.post_script(piece.lines), piece.lines))
+    if late or streamer.running_dry(s_now):
+        return Breach("stream", f"only {streamer.queued_ahead_s(s_now) * 1e3:.0f} ms of motion left queued ahead of "
+                                f"the arm at plan t = {s_now:.3f} s: the control PC fell behind (stopped before the arm "
+                                f"runs dry)")
     return None

@@ -43,6 +43,7 @@ class PvtStreamer:
         self.min_points = int(min_points)
         self.sent = 0  # PVT points sent so far
         self.closed = False  # PVTExit and the end tag sent
+        self.segment_s = float(min_segment_s)
         self.dry_margin_s = DRY_MARGIN_SEGMENTS * float(min_segment_s)
         self.packet_points: list[int] = []  # PVT points of each packet sent
         seg = float(np.max(program.pvt_dt)) if len(program.pvt_dt) else float(min_segment_s)
