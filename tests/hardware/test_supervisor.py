@@ -100,12 +100,12 @@ def _run(plan, program, tmp_path, faults=(), during=None, log_cls=RowWriter, arm
     return outcome, emu, np.loadtxt(rec, delimiter=",", skiprows=1)
 
 
-def _stopped_cleanly(emu, record, since: str, bound_s: float) -> float:
+def _stopped_cleanly(emu, record, since: str, bound_s: float, stops: tuple[str, ...] = ("stop",)) -> float:
     """Wall time [s] from the event `since` to the emulator's first stop; asserts no motion after the stop."""
     t_event = next(t for t, e in emu.events if e.startswith(since))
-    # The client's stop: a stop script or the coil; or, when the node no longer takes scripts (an E-stop leaves
-    # it, the arm already at rest), the first script it refused.
-    t_stop = next(t for t, e in emu.events if e.startswith(("stop", "script refused")))
+    # The client's stop: a stop script or the coil (`stops`); after an E-stop, which leaves the node with the arm
+    # already at rest, the first stop script the node refused.
+    t_stop = next(t for t, e in emu.events if e.startswith(stops))
     # The arm stops at the priority stop; the discs at the servo hold that follows it within milliseconds.
     t_still = max([t_stop] + [t for t, e in emu.events if e.startswith("servo hold") and t >= t_stop])
     after = record[record[:, 0] > t_still]
@@ -137,7 +137,7 @@ def test_fault_stops_within_100_ms_of_being_observable(plan, program, tmp_path, 
     """Each emulator fault stops the run (its cause named) within 100 ms of being observable, then no motion."""
     out, emu, record = _run(plan, program, tmp_path, faults=[Fault(kind, 0.4)], arm="ideal")
     assert not out.completed and out.breach.cause == cause
-    _stopped_cleanly(emu, record, "fault", 0.1 + extra_s)
+    _stopped_cleanly(emu, record, "fault", 0.1 + extra_s, ("stop", "script refused") if kind == "estop" else ("stop",))
     log = np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True)
     # The log reaches the fault: its last sample is at most 25 ms of wall time (SPEED x that on the plan) before it.
     assert log["plan_t_s"][-1] >= 0.4 - SPEED * 0.025
