@@ -224,7 +224,9 @@ class Run(_Section):
     limits: RunLimits = RunLimits()
     speed_fraction_approach: Real = Field(default=0.1, gt=0.0, le=1.0,
                                           description="speed of the PTP moves to the dock pose, fraction of the maximum")
-    lookahead_s: Real = Field(default=0.3, ge=0.1, le=2.0,
+    # 0.4 s: packets of 4 points of 25 ms let the queue fall by 0.1 s between top-ups, and 0.3 s must stay queued
+    # for the stream to ride out a 0.25 s stall of the control PC (tests/hardware/test_failsafe.py).
+    lookahead_s: Real = Field(default=0.4, ge=0.1, le=2.0,
                               description="most arm motion queued ahead of the measured progress [s]")
     min_points_per_packet: int = Field(default=4, ge=1, le=100,
                                        description="fewest PVT points in a streamed packet (the last may hold fewer); "

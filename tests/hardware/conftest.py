@@ -49,6 +49,8 @@ def fast_task_path(tmp_path_factory, default_task_path):
     import yaml
     from emulator_helpers import FAST
 
+    from suturecli.spec.task import Run
+
     from suturecli.spec.resources import resolve_robot_file
 
     folder = tmp_path_factory.mktemp("fast")
@@ -60,7 +62,7 @@ def fast_task_path(tmp_path_factory, default_task_path):
     (folder / "robot-fast.yaml").write_text(yaml.safe_dump(robot))
     data = yaml.safe_load(default_task_path.read_text())
     data["robot"] = str(folder / "robot-fast.yaml")
-    data.setdefault("run", {})["lookahead_s"] = 0.3 * FAST
+    data.setdefault("run", {})["lookahead_s"] = Run().lookahead_s * FAST
     path = folder / "single-stitch.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

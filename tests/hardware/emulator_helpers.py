@@ -37,7 +37,7 @@ def wait_tag(client: TmListenClient, n: int, timeout: float = 8.0) -> None:
 # Tests that run a whole sequence do it on an emulator running FAST x real time. Everything the emulator
 # times (motion, data timeout, drive watchdog) runs FAST x, while the client's own loop runs in wall time:
 # the task's look-ahead and the emulator's data timeout are scaled by FAST so both keep their wall-time
-# meaning (0.3 s of queued motion, 0.1 s of silence), as at speed 1.
+# meaning (0.4 s of queued motion, 0.1 s of silence), as at speed 1.
 FAST = 2.0
 
 
