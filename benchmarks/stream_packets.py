@@ -1,7 +1,7 @@
 """How `suture run` streams and keeps the listen node fed: packets per run, points per packet, the longest
 silence towards the node, and the path's accuracy, measured on the emulator's side.
 
-Usage: python benchmarks/stream_packets.py [--speed 1.0] [--hog N] [--from-home]
+Usage: python benchmarks/stream_packets.py [--speed 1.0] [--hog N] [--from-home] [--keep DIR]
 
 Starts an Emulator on 127.0.0.1 (free ports, the robot file's 0.1 s data timeout) in this process, runs the
 real CLI in a subprocess on the default task and records the wall time of every packet the listen node
@@ -49,6 +49,7 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=1.0, help="emulator speed (1 = real time)")
     ap.add_argument("--hog", type=int, default=0, help="`yes > /dev/null` processes to run meanwhile")
     ap.add_argument("--from-home", action="store_true", help="start at the emulator's home pose (with the approach)")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the run's folder and the record here")
     args = ap.parse_args()
     task = default_task_path()
     plan = plan_task(load_task(task))
@@ -57,7 +58,8 @@ def main() -> None:
     hogs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(args.hog)]
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            work = Path(tmp)
+            work = args.keep or Path(tmp)
+            work.mkdir(parents=True, exist_ok=True)
             rec = work / "record.csv"
             with Emulator(plan.robot, speed=args.speed, record=rec,
                           listen_data_timeout_s=plan.robot.config.tm.listen_data_timeout_s * args.speed) as emu:
@@ -80,6 +82,7 @@ def main() -> None:
                 "gap_p99_received_s": float(np.percentile(gaps, 99)) if len(gaps) else None,
                 "longest_gap_sent_s": summary.get("listen_longest_gap_s"),
                 "data_timeouts_fired": timeouts, "commissioned": summary.get("commissioned"),
+                "feedback_rate_hz": summary.get("feedback_rate_hz"),
             }
             if pvt and summary.get("completed"):
                 t, q = read_record(rec)

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import HardwareError
 from ..files.writers import RowWriter
 from ..model.kinematics import Kinematics, pose_rcm_error
 from ..planning.approach import Route
@@ -259,7 +260,7 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
     if streamer.closed:
         links.listen.expect_tag(tag)
     run.pvt_open = True
-    links.listen.send_script(first.lines, timeout_s=2.0)
+    _send_fed(run, first.lines, 2.0)
     pending: list[tuple[str, list[str]]] = []
     accepted = run.now()
     run.last_change, run.moved = accepted, False
@@ -300,6 +301,18 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
         run.feed()
         disc_lag.commanded(run.now(), target)
         period = 0.8 * period + 0.2 * (run.now() - t_read)
+
+
+def _send_fed(run: RunState, lines: list[str], timeout_s: float) -> None:
+    """Send a script and wait for its reply, feeding the listen node meanwhile (a slow reply must not starve it)."""
+    lst = run.links.listen
+    sid = lst.post_script(lines)
+    deadline = time.monotonic() + timeout_s
+    while lst.check_reply(sid, lines) is None:
+        if time.monotonic() > deadline:
+            raise HardwareError(f"TM listen node {lst.endpoint}: no TMSCT {sid} reply within {timeout_s:g} s")
+        run.feed()
+        lst.poll(0.005)
 
 
 def path_streamer(run: RunState, tag: int) -> PvtStreamer:
