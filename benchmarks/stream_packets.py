@@ -1,7 +1,7 @@
 """How `suture run` streams and keeps the listen node fed: packets per run, points per packet, the longest
 silence towards the node, and the path's accuracy, measured on the emulator's side.
 
-Usage: python benchmarks/stream_packets.py [--speed 1.0] [--hog N] [--from-home] [--keep DIR]
+Usage: python benchmarks/stream_packets.py [--speed 1.0] [--hog N] [--from-home] [--keep DIR] [--emulator-priority P]
 
 Starts an Emulator on 127.0.0.1 (free ports, the robot file's 0.1 s data timeout) in this process, runs the
 real CLI in a subprocess on the default task and records the wall time of every packet the listen node
@@ -26,6 +26,7 @@ import numpy as np
 from suturecli.emulator import controller
 from suturecli.emulator.recording import read_record, record_errors
 from suturecli.emulator.server import Emulator
+from suturecli.hardware.realtime import realtime_priority
 from suturecli.planning.planner import plan_task
 from suturecli.spec.resources import default_task_path
 from suturecli.spec.task_file import load_task
@@ -50,6 +51,9 @@ def main() -> None:
     ap.add_argument("--hog", type=int, default=0, help="`yes > /dev/null` processes to run meanwhile")
     ap.add_argument("--from-home", action="store_true", help="start at the emulator's home pose (with the approach)")
     ap.add_argument("--keep", type=Path, default=None, help="keep the run's folder and the record here")
+    ap.add_argument("--emulator-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of the emulator's threads (0 = normal): a real controller has its own CPU, "
+                         "a shared, loaded machine starves an emulator at normal priority")
     args = ap.parse_args()
     task = default_task_path()
     plan = plan_task(load_task(task))
@@ -61,8 +65,9 @@ def main() -> None:
             work = args.keep or Path(tmp)
             work.mkdir(parents=True, exist_ok=True)
             rec = work / "record.csv"
-            with Emulator(plan.robot, speed=args.speed, record=rec,
-                          listen_data_timeout_s=plan.robot.config.tm.listen_data_timeout_s * args.speed) as emu:
+            with realtime_priority(args.emulator_priority), \
+                    Emulator(plan.robot, speed=args.speed, record=rec,
+                             listen_data_timeout_s=plan.robot.config.tm.listen_data_timeout_s * args.speed) as emu:
                 if not args.from_home:
                     emu.set_joints_rad(plan.q[0])  # docked: the record's path starts with the first PVT
                 cmd = [SUTURE, "run", str(task), "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
