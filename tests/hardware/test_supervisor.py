@@ -159,6 +159,10 @@ def test_robot_error_stops(plan, program, tmp_path):
 def test_leaving_the_listen_node_stops(plan, program, tmp_path):
     """The project leaving its listen node mid-run (TMSTA 00 false, or CPERR F1 to the next piece) stops the run."""
     def leave(emu):
+        deadline = time.monotonic() + 30.0
+        while not emu.motion.started and time.monotonic() < deadline:  # mid-run: once the path moves
+            time.sleep(0.005)
+        time.sleep(0.1)
         emu.set_listen(False)
         emu.events.append((emu.now(), "left listen node"))
 
