@@ -70,8 +70,8 @@ def emergency_stop(links: Links, settings: CommissionedSettings, reply_timeout_s
     if rest is None:
         notes.append(f"arm still moving {time.monotonic() - t0:.2f} s after the stop" if _modbus_alive(links)
                      else "arm motion unreadable and no stop accepted")
+        notes.append(_coil_stop(links))  # the sure stop first: the arm is already moving past its deadline
         notes += _stop_on_fresh_socket(links, scripts)
-        notes.append(_coil_stop(links))
     elif pvt_open and listen is not None:
         # PVT mode may survive the stop; the next run (`--recover`) must find the node out of it.
         notes.append(f"{PVT_EXIT}: {listen.send_stop(0.05, PVT_EXIT)}")
