@@ -104,7 +104,7 @@ class BodyWall(NamedTuple):
 
 
 def body_wall(plan: Plan, trace: ToolTrace, q: np.ndarray) -> BodyWall:
-    """The body-wall checks of DESIGN.md "The surgical sequence" on a traced motion."""
+    """The body-wall checks of docs/method.md "3. The surgical sequence" on a traced motion."""
     task = plan.loaded.task
     needle = needle_points(task.needle, NEEDLE_SAMPLES)
     in_body = instrument_in_body(body_of(task), trace.p_P, trace.p_tool, trace.p_yaw, trace.p_jaw, trace.R_jaw,

@@ -8,7 +8,7 @@ beyond a joint's position or speed limit puts the robot in error instead of movi
 PVT may arrive in pieces: a block that opens PVT mode (`PVTEnter(0)` + points), blocks of points only,
 and one that closes it (`PVTExit()`). Points that arrive while the trajectory runs are appended to it, so
 the arm does not stop between packets (with `join_points` N > 1, the `packet-join:N` quirk, a packet of
-fewer than N points ends at rest and the next starts from there). Stated assumptions (docs/hardware-quirks.md):
+fewer than N points ends at rest and the next starts from there). Stated assumptions (docs/hardware.md, "What the documentation leaves open"):
 
 - **Queue run dry.** When the last queued point is reached while PVT mode is still open, the controller
   brings every joint to rest along its current direction at the stop deceleration, all joints together
@@ -34,7 +34,7 @@ from ..planning.trajectory import quintic_duration
 ERR_JOINT_LIMIT = 0x1001
 ERR_SPEED_LIMIT = 0x1002
 ERR_ESTOP = 0x2001
-QUERYABLE_TAGS = 4  # TMSTA 01 knows only the last four tags (REFERENCE.md section 3)
+QUERYABLE_TAGS = 4  # TMSTA 01 knows only the last four tags (docs/hardware.md)
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 The emulator's default is what the vendor's driver relies on; each quirk is the other reading of one
 undocumented point, so `suture commission` and `suture run` can be tried against both. Sources of every
-choice: docs/hardware-quirks.md "Emulator quirks".
+choice: docs/hardware.md "Emulator quirks".
 """
 
 from __future__ import annotations

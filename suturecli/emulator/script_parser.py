@@ -3,7 +3,7 @@
 Joint values cross this edge in deg and deg/s (docs/hardware.md); the queue works in rad. Every form of
 `StopAndClearBuffer` acts at once: the plain `StopAndClearBuffer()` is what the vendor's driver sends to
 abort a running PVT trajectory, and options 0, 1, 2 (ClearCurrentPacket, ClearAndExitCurrent,
-ClearAllPacket) are priority forms (docs/hardware-quirks.md).
+ClearAllPacket) are priority forms (docs/hardware.md).
 """
 
 from __future__ import annotations
@@ -17,6 +17,9 @@ import numpy as np
 from .motion_queue import Ptp, PvtBlock, ScriptExit, Tag
 
 _CALL = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)\)\s*;?\s*$")
+# A variable declared with a literal: TMflow runs such lines at once, outside the motion queue (docs/hardware.md
+# "Keeping the node fed"), so they are taken in and out of PVT mode and change nothing here.
+_DECLARATION = re.compile(r"^\s*(int|float|double|bool|string)\s+[A-Za-z_][A-Za-z0-9_]*\s*=\s*[-+0-9.eE]+\s*$")
 _NOOPS = {"ChangeBase", "ChangeTCP", "ChangeLoad", "Pause", "Resume"}
 
 class ParsedScript(NamedTuple):
@@ -65,7 +68,7 @@ class _Parser:
         self.opens = False  # this script's PVTEnter opened the block being collected
 
     def line(self, no: int, text: str) -> None:
-        if not text.strip():
+        if not text.strip() or _DECLARATION.match(text):
             return
         m = _CALL.match(text)
         if m is None:

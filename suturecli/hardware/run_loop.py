@@ -6,20 +6,24 @@ the supervisor; the first breach ends the loop (`executor` then stops the robot)
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import HardwareError
 from ..files.writers import RowWriter
 from ..model.kinematics import Kinematics, pose_rcm_error
 from ..planning.approach import Route
 from ..planning.body import BodyMonitor
 from ..planning.segment import PHASES
 from ..planning.trajectory import QUINTIC_PEAK_SPEED
+from .commissioning import CommissionedSettings
 from .links import Links
+from .node_keeper import HEARTBEAT_S, node_breach
 from .plan_tracker import DiscLag, ProgressTracker
 from .program import RunProgram
 from .registers import registers_to_floats
@@ -31,13 +35,14 @@ from .tm_script import ptp_joint_line, queue_tag_line
 if TYPE_CHECKING:
     from ..planning.planner import Plan
 
-TAG_APPROACH, TAG_PATH = 1, 2
-HEARTBEAT_S = 0.02  # TMSTA 00 link check period while moving
+TAG_POLL_S = 0.1  # TMSTA 01 asked this often once a motion is due to be done and its tag was not pushed
+TAG_TIMEOUT_S = 2.0  # the end of the path must be reported this soon after the arm reached it
 START_TIMEOUT_S = 1.0  # the arm must start moving this soon after the trajectory is accepted
 AT_START_RAD = 1e-3  # within this of the start pose the approach is skipped
 DISC_AT_START_RAD = 5e-3
 ARM_STILL_RAD_S = 1e-4  # planned arm speed below which its feedback is not expected to change
 AT_END_RAD = 1e-3  # when the robot reports the path done the arm must be this close to its last pose
+AT_END_S = 0.05  # the measured plan time this close to the end: the end tag is due
 
 
 @dataclass
@@ -52,17 +57,39 @@ class RunState:
     coupling: Coupling
     supervisor: Supervisor
     monitor: BodyMonitor
+    settings: CommissionedSettings = field(default_factory=CommissionedSettings)
+    entries: int = 0  # listen-node entry messages seen when the run took over the links
     t0: float = field(default_factory=time.monotonic)
     last_regs: list[int] | None = None
     last_change: float = 0.0
     moved: bool = False
-    last_heartbeat: float = 0.0
     rows: list[tuple] = field(default_factory=list)
+    last_q: np.ndarray | None = None  # joints q1..q8 at the last sample [rad]
+    pvt_open: bool = False  # a PVT trajectory is being streamed (PVTEnter sent, PVTExit not yet executed)
+    streamer: PvtStreamer | None = None
+    keeper: Any = None  # the NodeKeeper feeding the node between the loops
     last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
     disc_target: np.ndarray | None = None  # last disc command: re-sent while waiting, so the drives' watchdog never trips
 
     def now(self) -> float:
         return time.monotonic() - self.t0
+
+    @contextlib.contextmanager
+    def loop_feeds(self) -> Iterator[None]:
+        """The loop inside feeds the listen node itself; the keeper holds off meanwhile."""
+        with self.keeper.suspended() if self.keeper is not None else contextlib.nullcontext():
+            yield
+
+    def feed(self) -> None:
+        """Keep the listen node fed between the loop's blocking reads and writes (a no-op until it is due)."""
+        self.links.listen.keep_fed(HEARTBEAT_S, self.settings.tmsta_keeps_node_alive)
+        if self.keeper is not None:
+            self.keeper.loop_fed_at = time.monotonic()
+
+    @property
+    def silence_s(self) -> float:
+        """The robot may leave our packets unanswered this long before the link counts as lost [s]."""
+        return max(self.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S)
 
 
 def phase_at(plan: Plan, s: float) -> str:
@@ -76,7 +103,9 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     t_read = run.now()
     regs = links.state.read_joint_registers()
     servo = links.servo.read_state()  # right after the arm: the wrist and the arm read as close in time as possible
+    run.feed()  # a loaded PC can take tens of ms per Modbus round trip: feed the node between them
     status = links.state.read_status()
+    run.feed()
     links.listen.poll(0.0)
     if regs != run.last_regs:
         if run.last_regs is not None:
@@ -86,6 +115,7 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     run.last_discs = servo.discs_rad
     wrist = run.coupling.discs_to_joints(servo.discs_rad)[0, 1:3]
     q = np.concatenate([q_arm, wrist])
+    run.last_q = q
     pose = run.kin.pose(q)
     tip = pose.p_base_jaw + pose.R_base_jaw @ run.plan.tip_in_jaw
     rcm = pose_rcm_error(pose, run.plan.trocar)
@@ -107,18 +137,26 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
 
 
 def heartbeat(run: RunState) -> Breach | None:
-    lst = run.links.listen
-    for answer in lst.take_status():
-        if answer.startswith("00,false"):
-            return Breach("project_stopped", f"robot left its listen node ({lst.endpoint} TMSTA 00 false)")
-    t = run.now()
-    if t - run.last_heartbeat >= HEARTBEAT_S:
-        lst.send_heartbeat()
-        run.last_heartbeat = t
-    silent = time.monotonic() - lst.last_rx
-    if lst.last_rx and silent > max(run.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S):
-        return Breach("link", f"listen node {lst.endpoint} silent for {silent * 1e3:.0f} ms")
-    return None
+    """Keep the node fed (docs/hardware.md "Keeping the node fed") and report its exit, re-entry or silence."""
+    run.feed()
+    return node_breach(run.links.listen, run.entries, run.silence_s)
+
+
+class TagWait:
+    """Waiting for queue tag `tag`: pushed by the robot, or (past `due_s`, run time) confirmed by TMSTA 01."""
+
+    def __init__(self, run: RunState, tag: int, due_s: float) -> None:
+        self.run, self.tag, self.due_s = run, tag, due_s
+        self._asked = -np.inf
+
+    def step(self) -> None:
+        t = self.run.now()
+        if t >= self.due_s and t - self._asked >= TAG_POLL_S and not self.reported():
+            self.run.links.listen.ask_tag(self.tag)
+            self._asked = t
+
+    def reported(self) -> bool:
+        return self.tag in self.run.links.listen.tags_done
 
 
 def approach(run: RunState, speed_fraction: float, route: Route) -> Breach | None:
@@ -131,12 +169,20 @@ def approach(run: RunState, speed_fraction: float, route: Route) -> Breach | Non
     return None
 
 
-def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None]) -> Breach | None:
-    """Sample, supervise and `step` until `done`; the discs keep receiving their last target meanwhile."""
+def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None],
+                    missing: Callable[[], str] = lambda: "") -> Breach | None:
+    """Sample, supervise and `step` until `done`; the discs keep receiving their last target meanwhile.
+    On timeout the breach says what was `missing`."""
+    with run.loop_feeds():
+        return _supervised_wait(run, done, limit_s, step, missing)
+
+
+def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, step: Callable[[], None],
+                     missing: Callable[[], str]) -> Breach | None:
     deadline = run.now() + limit_s
     while True:
         fb, _, _, _ = sample(run, True, 0.0, None)
-        breach = run.supervisor.check(fb, on_path=False) or heartbeat(run)
+        breach = heartbeat(run) or run.supervisor.check(fb, on_path=False)
         if breach:
             return breach
         step()
@@ -145,20 +191,35 @@ def supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, ste
         if done():
             return None
         if run.now() > deadline:
-            return Breach("approach_timeout", f"dock pose not reached within {limit_s:.1f} s")
+            why = missing()
+            return Breach("approach_timeout", f"dock pose not reached within {limit_s:.1f} s" + (f" ({why})" if why else ""))
         time.sleep(0.002)
 
 
 def arm_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
+    """One PTP to `target` with a fresh queue tag; done when the tag is reported and the arm is there."""
     links = run.links
     q_now = links.state.read_joints_rad()
     if float(np.max(np.abs(q_now - target[:6]))) <= AT_START_RAD:
         return None
-    links.listen.tags_reached.discard(TAG_APPROACH)
-    links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(TAG_APPROACH)])
+    tag = links.listen.new_tag()
+    links.listen.expect_tag(tag)
+    links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(tag)])
     vmax = run.plan.robot.limits.velocity[:6]
     expect = QUINTIC_PEAK_SPEED * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
-    return supervised_wait(run, lambda: TAG_APPROACH in links.listen.tags_reached, 2.0 * expect + 5.0, lambda: None)
+    wait = TagWait(run, tag, run.now() + expect)
+
+    def off() -> float:
+        return float(np.max(np.abs(run.last_q[:6] - target[:6])))
+
+    def arrived() -> bool:  # a tag alone could be a stale report: the arm must be at the target too
+        return wait.reported() and off() <= AT_START_RAD
+
+    def missing() -> str:
+        tag_said = "reported" if wait.reported() else "neither pushed nor answered by TMSTA 01"
+        return f"PTP queue tag {tag} {tag_said}; arm {np.degrees(off()):.3f} deg from its target"
+
+    return supervised_wait(run, arrived, 2.0 * expect + 5.0, wait.step, missing)
 
 
 def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach | None:
@@ -180,41 +241,51 @@ def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breac
         return float(np.max(np.abs(links.servo.read_state().discs_rad - goal))) < DISC_AT_START_RAD
 
     limit_s = 2.0 * float(np.max(np.abs(now - goal))) / disc_speed + 5.0
-    return supervised_wait(run, reached, limit_s, ramp)
+    return supervised_wait(run, reached, limit_s, ramp, lambda: "the wrist's discs short of their target")
 
 
 def follow_path(run: RunState) -> tuple[bool, Breach | None]:
-    """Stream the path in look-ahead pieces and supervise it until done (True) or a breach."""
-    prog, links, tm = run.program, run.links, run.plan.robot.config.tm
-    streamer = PvtStreamer(prog, run.plan.loaded.task.run.lookahead_s, tm.min_segment_s, tm.pvt_dt_unit, TAG_PATH)
+    """Stream the path in look-ahead packets and supervise it until done (True) or a breach."""
+    with run.loop_feeds():
+        return _follow_path(run)
+
+
+def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
+    prog, links = run.program, run.links
+    tag = links.listen.new_tag()
+    streamer = run.streamer = path_streamer(run, tag)
     tracker = ProgressTracker(run.plan.t - run.plan.t[0], run.plan.q[:, :6])
     disc_lag = DiscLag()
     t_plan = run.plan.t - run.plan.t[0]
     first = streamer.first()
-    links.listen.send_script(first.lines, timeout_s=2.0)
+    if streamer.closed:
+        links.listen.expect_tag(tag)
+    run.pvt_open = True
+    _send_fed(run, first.lines, 2.0)
     pending: list[tuple[str, list[str]]] = []
-    entries = links.listen.node_entries
     accepted = run.now()
     run.last_change, run.moved = accepted, False
     period = 0.0
+    end = TagWait(run, tag, np.inf)  # TMSTA 01 is asked once the arm is at the end of the plan
     # Where the planned arm holds still (the wrist opening on the port's line) its feedback cannot change.
     arm_still = np.abs(run.plan.qd[:, :6]).max(axis=1) < ARM_STILL_RAD_S
     while True:
         fb, s, q, t_read = sample(run, False, None, tracker)
-        done = streamer.closed and TAG_PATH in links.listen.tags_reached  # every PVT point executed
+        done = streamer.closed and end.reported()  # every PVT point executed
         k = int(np.clip(np.searchsorted(t_plan, s), 0, len(t_plan) - 1))
         if done or not run.moved or arm_still[max(k - 50, 0) : k + 50].any():
             fb = fb._replace(feedback_age_s=0.0)  # standing still is expected: before the start, at the end, holds
         if not run.moved and run.now() - accepted > START_TIMEOUT_S:
             return False, Breach("feedback_stale", f"arm did not start {START_TIMEOUT_S:g} s after the trajectory was accepted")
         s_now = s + tracker.rate() * (run.now() - t_read)  # where the arm is by now: the loop may have stalled
-        breach = run.supervisor.check(fb, on_path=True) or top_up_stream(run, streamer, s, s_now, pending) or heartbeat(run)
-        if breach is None and links.listen.node_entries != entries:
-            breach = Breach("project_stopped", f"the listen node {links.listen.endpoint} was left and re-entered "
-                                               f"(its data timeout?): the queued motion is gone")
+        # The node first: its exit stops the arm, which then breaches tracking or the stream as a consequence.
+        breach = heartbeat(run) or run.supervisor.check(fb, on_path=True) or top_up_stream(run, streamer, s, s_now, pending)
+        if breach is None and streamer.closed:
+            breach = _end_reported(run, end, s, tag)
         if breach:
             return False, breach
         if done:
+            run.pvt_open = False
             links.servo.write_targets(prog.discs[-1])
             off = float(np.abs(q[:6] - run.plan.q[-1, :6]).max())
             if off > AT_END_RAD:
@@ -228,21 +299,62 @@ def follow_path(run: RunState) -> tuple[bool, Breach | None]:
         s_cmd = min(s + lead, streamer.sent_until_s if not streamer.closed else prog.duration_s)
         target = np.array([np.interp(s_cmd, t_plan, prog.discs[:, j]) for j in range(4)])
         links.servo.write_targets(target)
+        run.feed()
         disc_lag.commanded(run.now(), target)
         period = 0.8 * period + 0.2 * (run.now() - t_read)
+
+
+def _send_fed(run: RunState, lines: list[str], timeout_s: float) -> None:
+    """Send a script and wait for its reply, feeding the listen node meanwhile (a slow reply must not starve it)."""
+    lst = run.links.listen
+    sid = lst.post_script(lines)
+    deadline = time.monotonic() + timeout_s
+    while lst.check_reply(sid, lines) is None:
+        if time.monotonic() > deadline:
+            raise HardwareError(f"TM listen node {lst.endpoint}: no TMSCT {sid} reply within {timeout_s:g} s")
+        run.feed()
+        lst.poll(0.005)
+
+
+def path_streamer(run: RunState, tag: int) -> PvtStreamer:
+    """The path's PVT streamer: packets of at least run.min_points_per_packet (or the commissioned fewest the
+    arm joins, if more), as many as fit run.lookahead_s; `tag` closes it."""
+    tm, task_run = run.plan.robot.config.tm, run.plan.loaded.task.run
+    min_points = max(task_run.min_points_per_packet, run.settings.min_points_per_packet)
+    return PvtStreamer(run.program, task_run.lookahead_s, tm.min_segment_s, tm.pvt_dt_unit, tag, min_points)
+
+
+def _end_reported(run: RunState, end: TagWait, s: float, tag: int) -> Breach | None:
+    """Past the plan's end: ask TMSTA 01 for the end tag until it is reported; give up after TAG_TIMEOUT_S."""
+    if s < run.program.duration_s - AT_END_S:
+        return None
+    if not np.isfinite(end.due_s):
+        end.due_s = run.now()  # the arm is at the end: from now on the tag is due
+    end.step()
+    if not end.reported() and run.now() - end.due_s > TAG_TIMEOUT_S:
+        return Breach("link", f"the end of the path (queue tag {tag}) was neither pushed nor answered by TMSTA 01 "
+                              f"within {TAG_TIMEOUT_S:g} s of the arm reaching it")
+    return None
 
 
 def top_up_stream(run: RunState, streamer: PvtStreamer, s: float, s_now: float,
             pending: list[tuple[str, list[str]]]) -> Breach | None:
     """Top the controller's queue up to the look-ahead past the measured plan time s; if by now (s_now) the
-    queue is about to run dry, stop the run deliberately rather than let the arm stall mid-throw."""
+    queue is about to run dry even so, stop the run deliberately rather than let the arm stall mid-throw.
+
+    The top-up goes first: packets of several points let the queue fall to the look-ahead less one packet
+    before it is topped up, and a slow sample must not stop a run that this top-up keeps fed. Only a queue
+    already inside its last segment is too late to top up."""
     lst = run.links.listen
     pending[:] = [(sid, lines) for sid, lines in pending if lst.check_reply(sid, lines) is None]
-    if streamer.running_dry(s_now):
+    late = not streamer.closed and streamer.queued_ahead_s(s_now) < streamer.segment_s
+    piece = None if late else streamer.next(s)
+    if piece is not None:
+        if streamer.closed:  # this packet queues the end tag: from now on its report counts
+            lst.expect_tag(streamer.end_tag)
+        pending.append((lst.post_script(piece.lines), piece.lines))
+    if late or streamer.running_dry(s_now):
         return Breach("stream", f"only {streamer.queued_ahead_s(s_now) * 1e3:.0f} ms of motion left queued ahead of "
                                 f"the arm at plan t = {s_now:.3f} s: the control PC fell behind (stopped before the arm "
                                 f"runs dry)")
-    piece = streamer.next(s)
-    if piece is not None:
-        pending.append((lst.post_script(piece.lines), piece.lines))
     return None

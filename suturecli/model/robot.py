@@ -1,6 +1,6 @@
 """Robot files: the robot YAML (calibration and hardware settings) and the URDF it points to.
 
-The URDF is the one kinematic and dynamic description (DESIGN.md "Conventions"); the YAML's `tool`
+The URDF is the one kinematic and dynamic description (docs/method.md "1. The instrument and its points"); the YAML's `tool`
 section only patches the two calibrated fixed joints before Pinocchio or PyBullet reads it.
 """
 
@@ -38,7 +38,7 @@ class ToolSection(_Section):
 class CommissionedSection(_Section):
     """What `suture commission` measured on this controller (its commission.json keys) and when.
 
-    null: not measurable there (e.g. no data timeout within 3 s). See docs/hardware-quirks.md.
+    null: not measurable there (e.g. no data timeout within 3 s). See docs/hardware.md.
     """
 
     date: str = Field(pattern=r"^\d{4}-\d{2}-\d{2}", description="when it was measured (ISO 8601, UTC)")
@@ -56,7 +56,7 @@ class CommissionedSection(_Section):
 
 
 class TmSection(_Section):
-    """The TM5-700's TMflow listen node and Modbus state server (REFERENCE.md section 3)."""
+    """The TM5-700's TMflow listen node and Modbus state server (docs/hardware.md)."""
 
     listen_port: int = Field(default=5890, ge=1, le=65535, description="listen-node TCP port")
     modbus_port: int = Field(default=502, ge=1, le=65535, description="Modbus TCP state server port")
@@ -70,6 +70,13 @@ class TmSection(_Section):
         le=60.0,
         description="data timeout set in the TMflow Listen node [s]: that long without a packet, the node leaves "
         "by its fail path and queued motion stops; 0 = off (then a dead control PC does not stop the arm)",
+    )
+    stop_reply_timeout_s: Real = Field(
+        default=0.3,
+        gt=0.0,
+        le=5.0,
+        description="after a stop is sent, the arm must be at rest (Modbus joints) within this [s]; only if it still "
+        "moves is the TMflow project stopped (coil 7105), which `--recover` cannot undo",
     )
     commissioned: CommissionedSection | None = Field(
         default=None, description="written by `suture commission --write`; null: not commissioned")

@@ -12,8 +12,10 @@ from typing import Any
 
 
 def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
-    """A run's summary.json: the measured motion against the plan, acceptance, and how it stopped."""
+    """A run's summary.json: the measured motion against the plan, acceptance, how it stopped, and whether the
+    robot was commissioned (`commissioned`, and `commissioned_date` when it was)."""
     from ..analysis.evaluation import check_acceptance, evaluate_motion
+    from ..hardware.commissioning import commissioned_settings
     from ..model.kinematics import Kinematics
     from ..planning.segment import RECOVER
 
@@ -41,11 +43,26 @@ def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
         "stop_plan_time_s": outcome.stop_plan_t_s,
         "stop_actions": outcome.stop_notes,
         "feedback_rate_hz": outcome.feedback_rate_hz,
+        "listen_packets": outcome.listen_packets,
+        "listen_longest_gap_s": outcome.listen_longest_gap_s,
+        "pvt_packets": len(outcome.packet_points),
+        "pvt_points_per_packet": _spread(outcome.packet_points),
         "robot": f"{ep.host}:{ep.tm_port}",
         "robot_modbus": f"{ep.host}:{ep.modbus_port}",
         "servo": ep.servo,
+        **commissioned_settings(plan.robot.config.tm).summary(),
     })
     return summary
+
+
+def _spread(values: Any) -> dict[str, float] | None:
+    """min, median and max of a few counts (None when there are none)."""
+    if not len(values):
+        return None
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    return {"min": float(v.min()), "median": float(np.median(v)), "max": float(v.max())}
 
 
 def recovery_from_pose(plan: Any, ep: Any) -> tuple[Any, Any, Any] | None:
@@ -131,6 +148,7 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     """
     from ..errors import HardwareError, InfeasibleError, TaskError
     from ..files.writers import RowWriter, write_summary
+    from ..hardware.commissioning import commissioned_settings, not_commissioned_note
     from ..hardware.executor import LOG_HEADER, Endpoints, execute
     from ..hardware.program import build_program
     from ..hardware.servo import check_servo_spec
@@ -156,6 +174,8 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     check_servo_spec(ep.servo)
     supervisor = None
     where = None
+    if not commissioned_settings(tm).commissioned:
+        say(not_commissioned_note())
     if recover:
         recovered = recovery_from_pose(plan, ep)
         if recovered is None:

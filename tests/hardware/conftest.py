@@ -50,9 +50,11 @@ def fast_task_path(tmp_path_factory, default_task_path):
     import yaml
     from emulator_helpers import FAST
 
+    from suturecli.spec.task import Run
+
     folder = tmp_path_factory.mktemp("fast")
     data = yaml.safe_load(default_task_path.read_text())
-    data.setdefault("run", {})["lookahead_s"] = 0.3 * FAST
+    data.setdefault("run", {})["lookahead_s"] = Run().lookahead_s * FAST
     path = folder / "single-stitch.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

@@ -36,7 +36,7 @@ def wait_tag(client: TmListenClient, n: int, timeout: float = 8.0) -> None:
 
 # Tests that run a whole sequence do it on an emulator running FAST x real time. The motion runs FAST x,
 # while the client's own loop runs in wall time: the task's look-ahead is scaled by FAST so it keeps its
-# wall-time meaning (0.3 s of queued motion), as at speed 1. The emulator's timeouts on link silence (the
+# wall-time meaning (0.4 s of queued motion), as at speed 1. The emulator's timeouts on link silence (the
 # listen node's data timeout, the drives' watchdog) are wall-clock time at any speed.
 FAST = 2.0
 
