@@ -128,3 +128,16 @@ class HardwareError(SutureError):
     """A robot, servo or network failure, or a safety stop (exit 3)."""
 
     exit_code = EXIT_HARDWARE
+
+
+class OutputError(SutureError):
+    """A result file that could not be written (a full disk, a read-only folder); exit 1.
+
+    The files written before it are kept and an earlier file of the same name is left as it was.
+    """
+
+    exit_code = EXIT_LIMITS
+
+
+class LogWriteError(HardwareError):
+    """run.csv could not be written during a run (exit 3): the run stops the robot; the rows before are kept."""

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import TaskError
+from ..files.atomic import write_text_atomic
 from .collect import Item, collect_items, resolve_task_files
 from .cost import longest_first
 from .folders import prepare_run_folder, write_outcome
@@ -80,11 +81,11 @@ def _sweep_figures(records: list[Record], out: Path) -> list[str]:
 
 def write_reports(result: BatchResult, out: Path, options: BatchOptions) -> None:
     """summary.csv, timings.csv, summary.md, the sweep figures and (if asked) the JUnit file."""
-    (out / "summary.csv").write_text(summary_csv_text(result.records), encoding="utf-8")
-    (out / "timings.csv").write_text(timings_csv_text(result.records), encoding="utf-8")
+    write_text_atomic(out / "summary.csv", summary_csv_text(result.records))
+    write_text_atomic(out / "timings.csv", timings_csv_text(result.records))
     figures = _sweep_figures(result.records, out)
     md = summary_md_text(result.records, options.command, result.where, result.wall_s, figures)
-    (out / "summary.md").write_text(md, encoding="utf-8")
+    write_text_atomic(out / "summary.md", md)
     if options.junit is not None:
         options.junit.parent.mkdir(parents=True, exist_ok=True)
         write_junit(options.junit, result.records, options.command)

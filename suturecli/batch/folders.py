@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path, PurePosixPath
 
 from ..errors import TaskError
+from ..files.atomic import write_bytes_atomic, write_text_atomic
 from .records import Outcome
 
 STALE = ("summary.json", "error.txt", "traceback.txt")
@@ -31,6 +32,6 @@ def write_outcome(folder: Path, outcome: Outcome) -> None:
     for name, data in outcome.files.items():
         path = folder / _safe_name(name)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
+        write_bytes_atomic(path, data)
     if outcome.status == "error":
-        (folder / "error.txt").write_text(outcome.message + "\n", encoding="utf-8")
+        write_text_atomic(folder / "error.txt", outcome.message + "\n")

@@ -144,4 +144,7 @@ def junit_xml(records: list[Record], command: str) -> ET.ElementTree:
 
 def write_junit(path: Path, records: list[Record], command: str) -> None:
     """Write the JUnit XML file (UTF-8, with declaration)."""
-    junit_xml(records, command).write(path, encoding="utf-8", xml_declaration=True)
+    from ..files.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        junit_xml(records, command).write(tmp, encoding="utf-8", xml_declaration=True)

@@ -45,6 +45,7 @@ class _Progress:
 def write_best(task_path: Path, folder: Path, trocar_m: list[float]) -> Path:
     """A copy of the task file in folder with `trocar` set to trocar_m (to 0.1 um), every other byte (comments)
     kept; a robot named by a relative path is pointed at the same file by its absolute path."""
+    from ..files.atomic import write_text_atomic
     from ..files.yaml_edit import set_number_list, set_string, write_validated
     from ..files.yaml_reader import read_text
     from ..model.robot import load_robot
@@ -61,7 +62,7 @@ def write_best(task_path: Path, folder: Path, trocar_m: list[float]) -> Path:
         load_robot(load_task(path).task.robot, path.parent)
 
     target = folder / f"{task_path.stem}-best-port.yaml"
-    target.write_text(text, encoding="utf-8")  # write_validated replaces an existing file
+    write_text_atomic(target, text)  # write_validated replaces an existing file
     try:
         write_validated(target, new, validate)
     except BaseException:

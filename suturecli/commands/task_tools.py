@@ -95,6 +95,7 @@ def init(
     Example: suture init my-task --from three-throw
     """
     from ..errors import TaskError
+    from ..files.atomic import write_text_atomic
     from ..spec.resources import bundled_tasks, find_bundled_task
     from ..spec.task_file import load_task
 
@@ -112,9 +113,9 @@ def init(
     text = INIT_HEADER.format(name=stem, source=template.stem, file=path) + body
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
     except OSError as exc:
         raise TaskError(f"{path}: cannot write ({exc.strerror})") from None
+    write_text_atomic(path, text)
     load_task(path)  # the copy must validate as it stands
     typer.echo(f"wrote {path} (from {template.stem}); next: suture check {path}")
 

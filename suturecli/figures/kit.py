@@ -40,8 +40,11 @@ def new_figure(figsize: tuple[float, float]) -> Any:
 
 
 def save(fig: Any, path: Path, dpi: int = 110) -> Path:
-    """Write a figure as PNG."""
-    fig.savefig(path, dpi=dpi)
+    """Write a figure as PNG, atomically (a temporary name, then renamed: never a half PNG)."""
+    from ..files.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png")
     return path
 
 

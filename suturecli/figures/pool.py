@@ -35,7 +35,10 @@ def _draw(jobs: list[Callable[[], Path | None]]) -> list[Path | None]:
 
 
 def _child(jobs: list[Callable[[], Path | None]], conn: Any) -> None:
-    conn.send([None if p is None else str(p) for p in _draw(jobs)])
+    try:
+        conn.send([None if p is None else str(p) for p in _draw(jobs)])
+    except Exception:  # noqa: BLE001 - the parent draws them again and reports the error in one line
+        conn.send(None)
     conn.close()
 
 
@@ -83,6 +86,15 @@ class FigureDrawing:
                 got = [None if p is None else str(p) for p in _draw([self._jobs[k] for k in self._theirs])]
             out.update({k: None if p is None else Path(p) for k, p in zip(self._theirs, got)})
         return [p for _, p in sorted(out.items()) if p is not None]
+
+
+    def abandon(self) -> None:
+        """Stop the child without waiting for its figures (the command failed; the files written stay)."""
+        if self._proc is not None and self._proc.is_alive():
+            self._proc.terminate()
+        if self._proc is not None:
+            self._proc.join()
+        self._theirs = []
 
 
 def start_figures(jobs: list[FigureJob], parallel: bool | None = None) -> FigureDrawing:

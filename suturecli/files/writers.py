@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
-import io
 import json
 from collections.abc import Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
-from typing_extensions import Self
+
+from .atomic import CSV_CHUNK_ROWS, atomic_path, write_text_atomic
+from .row_writer import FMT, RowWriter
+
+__all__ = ["FMT", "JOINT_COLUMNS", "TIP_COLUMNS", "RowWriter", "atomic_path", "json_ready", "plan_csv_header",
+           "write_csv", "write_summary", "write_text_atomic"]
 
 JOINT_COLUMNS = [f"q{i}" for i in range(1, 9)]
 TIP_COLUMNS = ["tip_x_m", "tip_y_m", "tip_z_m"]
-FMT = "%.12g"
 
 
 def json_ready(d: dict[str, Any]) -> dict[str, Any]:
@@ -32,23 +35,28 @@ def json_ready(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_csv(path: Path, header: list[str], columns: list[np.ndarray], text: Sequence[Sequence[str]] = ()) -> None:
-    """Write numeric columns (each (N,) or (N, k)) then text columns under header.
+    """Write numeric columns (each (N,) or (N, k)) then text columns under header, atomically (`atomic_path`).
 
-    %.12g keeps 1e-12 relative precision; text columns (e.g. `phase`) come last, one string per row.
+    %.12g keeps 1e-12 relative precision; text columns (e.g. `phase`) come last, one string per row. Rows
+    are formatted and written CSV_CHUNK_ROWS at a time, so a long plan never exists as one string.
     """
-    data = np.column_stack([np.asarray(c, dtype=float).reshape(len(c), -1) for c in columns])
-    if data.shape[1] + len(text) != len(header):
-        raise ValueError(f"{path.name}: {data.shape[1] + len(text)} columns for {len(header)} names")
-    if not text:
-        np.savetxt(path, data, delimiter=",", header=",".join(header), comments="", fmt=FMT)
-        return
-    buf = io.StringIO()
-    np.savetxt(buf, data, delimiter=",", fmt=FMT)
-    rows = buf.getvalue().splitlines()
-    tails = [",".join(cells) for cells in zip(*text)]
-    with path.open("w", encoding="utf-8", newline="") as fh:
+    blocks = [np.asarray(c).reshape(len(c), -1) for c in columns]
+    n = len(blocks[0]) if blocks else 0
+    width = sum(b.shape[1] for b in blocks)
+    if width + len(text) != len(header):
+        raise ValueError(f"{path.name}: {width + len(text)} columns for {len(header)} names")
+    row_fmt = ",".join([FMT] * width)
+    with atomic_path(path) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(header) + "\n")
-        fh.writelines(f"{r},{t}\n" for r, t in zip(rows, tails))
+        for a in range(0, n, CSV_CHUNK_ROWS):
+            b = min(n, a + CSV_CHUNK_ROWS)
+            chunk = np.column_stack([blk[a:b].astype(float) for blk in blocks])
+            tails = [",".join(cells) for cells in zip(*(col[a:b] for col in text))] if text else None
+            # np.savetxt's own row format (fmt % tuple(row)): the bytes are those it wrote in one piece
+            lines = [row_fmt % tuple(row) for row in chunk]
+            if tails is not None:
+                lines = [f"{r},{t}" for r, t in zip(lines, tails)]
+            fh.write("\n".join(lines) + "\n")
 
 
 def plan_csv_header() -> list[str]:
@@ -58,48 +66,4 @@ def plan_csv_header() -> list[str]:
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
     """summary.json, keys in insertion order, floats as Python repr (round-trips exactly)."""
-    path.write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8")
-
-
-class RowWriter:
-    """Append CSV rows as they arrive and flush each one (a crash loses nothing).
-
-    The file is opened at the first row, so a run refused before it moves leaves an earlier log as it
-    was; the folder's writability is checked at once (without touching an existing file).
-    """
-
-    def __init__(self, path: Path, header: list[str], append: bool = False) -> None:
-        """A new file with `header`, or (append) more rows for an existing one that has this header."""
-        self.path = path
-        self._header = ",".join(header)
-        self.width = len(header)
-        self._append = append and path.is_file() and path.stat().st_size > 0
-        if self._append:
-            with path.open(encoding="utf-8") as fh:
-                first = fh.readline().rstrip("\r\n")
-            if first != self._header:
-                raise ValueError(f"{path}: its header is not {self._header}")
-        existed = path.exists()
-        path.open("a", encoding="utf-8").close()  # raises OSError now if the folder or file is not writable
-        if not existed:
-            path.unlink()
-        self._fh: IO[str] | None = None
-
-    def write(self, row: np.ndarray | list[float | str]) -> None:
-        """One row: numbers as %.12g, strings (e.g. the phase) as they are."""
-        if self._fh is None:
-            self._fh = self.path.open("a" if self._append else "w", encoding="utf-8", newline="")
-            if not self._append:
-                self._fh.write(self._header + "\n")
-        self._fh.write(",".join(v if isinstance(v, str) else FMT % v for v in row) + "\n")
-        self._fh.flush()
-
-    def close(self) -> None:
-        if self._fh is not None and not self._fh.closed:
-            self._fh.close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    write_text_atomic(path, json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n")

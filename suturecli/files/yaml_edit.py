@@ -10,7 +10,6 @@ flow list. The new file is validated by the caller's loader before it replaces t
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 import yaml
 
 from ..errors import SutureError, TaskError
+from .atomic import atomic_path
 from .yaml_reader import parse_mapping, read_text
 
 
@@ -123,28 +123,17 @@ def set_string(text: str, source: str, key_path: Sequence[str], value: str) -> s
 
 
 def write_validated(path: Path, text: str, validate: Callable[[Path], object]) -> None:
-    """Replace path with text only if `validate(temporary copy)` accepts it (atomic rename).
+    """Replace path with text only if `validate(temporary copy)` accepts it (`atomic_path`: renamed over it).
 
-    The copy sits beside the original so relative paths inside it (robot, urdf) resolve the same way.
+    The copy sits beside the original so relative paths inside it (robot, urdf) resolve the same way. A
+    full disk is an OutputError (exit 1); the original is then unchanged.
     """
     path = Path(path)
     read_text(path, "YAML")  # the target must exist and be readable
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
-    except OSError as exc:
-        raise TaskError(f"{path}: cannot write beside it ({exc.strerror})") from None
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
         try:
             validate(tmp)
         except SutureError as exc:  # name the user's file, not the temporary copy
             raise type(exc)(str(exc).replace(str(tmp), str(path))) from None
         os.chmod(tmp, path.stat().st_mode & 0o7777)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise TaskError(f"{path}: cannot write ({exc.strerror})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()

@@ -106,9 +106,9 @@ def ports_summary(result: PortsResult) -> dict[str, Any]:
 
 def write_ports(result: PortsResult, folder: Path) -> dict[str, Any]:
     """Write ports.csv and summary.json into folder; returns the summary."""
-    from ..files.writers import write_summary
+    from ..files.writers import write_summary, write_text_atomic
 
-    (folder / "ports.csv").write_text(ports_csv_text(result.rows), encoding="utf-8")
+    write_text_atomic(folder / "ports.csv", ports_csv_text(result.rows))
     summary = ports_summary(result)
     write_summary(folder / "summary.json", summary)
     return summary

@@ -51,7 +51,7 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True)
     Raises TaskError for a malformed task (nothing is written) and InfeasibleError for one that cannot be
     planned (after writing summary.json with `ok: false` and infeasible.png into the folder).
     """
-    from ..errors import InfeasibleError
+    from ..errors import InfeasibleError, OutputError
     from ..files.writers import plan_csv_header, write_csv, write_summary
     from ..model.kinematics import Kinematics
     from ..planning.planner import plan_task
@@ -74,9 +74,14 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True)
         from ..figures.pool import start_figures
 
         drawing = start_figures(plan_figure_jobs(plan, trace, tip_err, in_body, folder))
-    write_csv(folder / "plan.csv", plan_csv_header(), [plan.t, plan.q, trace.tip, tip_err, trace.rcm_error, in_body],
-              [phase_names(plan.phase)])
-    write_summary(folder / "summary.json", summary)
+    try:
+        write_csv(folder / "plan.csv", plan_csv_header(), [plan.t, plan.q, trace.tip, tip_err, trace.rcm_error,
+                                                           in_body], [phase_names(plan.phase)])
+        write_summary(folder / "summary.json", summary)
+    except OutputError:  # a full disk: stop at the first file that failed, keep the ones written
+        if drawing is not None:
+            drawing.abandon()
+        raise
     if drawing is not None:
         drawing.finish()
     summary["out_dir"] = str(folder)

@@ -108,9 +108,20 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
 
     Returns the summary (`ok` false: completed outside the acceptance limits), or None when `recover` finds
     nothing to recover; raises InfeasibleError (nothing moved), TaskError or HardwareError (a safety stop,
-    after the files are written).
+    after the files are written, or a file that could not be written: exit 3 for every failure of a run).
     """
-    from ..errors import HardwareError, InfeasibleError, TaskError
+    from ..errors import HardwareError, OutputError
+
+    try:
+        return _execute_run(task_path, robot, tm_port, modbus_port, servo, out, recover, confirm, say)
+    except OutputError as exc:
+        raise HardwareError(str(exc)) from None
+
+
+def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
+                 out: Path | None, recover: bool, confirm: Callable[[str], bool],
+                 say: Callable[[str], None]) -> dict[str, Any] | None:
+    from ..errors import HardwareError, InfeasibleError, LogWriteError, OutputError, TaskError
     from ..files.writers import RowWriter, write_summary
     from ..hardware.executor import LOG_HEADER, Endpoints, execute
     from ..hardware.program import build_program
@@ -144,27 +155,37 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     except ValueError as exc:  # an older run.csv with other columns: start a new one beside it
         raise TaskError(f"--out: {exc}; use another --out folder") from None
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    log_error: LogWriteError | None = None
     try:
         with log:
             outcome = execute(plan, program, ep, log, confirm, recovering=recover)
     except InfeasibleError as exc:  # no safe approach to the dock pose: nothing moved
         write_refused(folder, loaded, exc, recover)
         raise
+    except LogWriteError as exc:  # the last rows could not be written when the log closed (the run had ended)
+        log_error = exc
     finally:
         signal.signal(signal.SIGTERM, previous)
-    summary = run_summary(plan, outcome, ep)
-    write_summary(folder / "summary.json", with_earlier_run(folder / "summary.json", summary) if recover else summary)
-    if len(outcome.path_t) >= 2 and not recover:
-        from ..figures.run_figures import run_figures
-
-        run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error, outcome.in_body,
-                    folder)
-    summary["out_dir"] = str(folder)
+    stop = None
     if outcome.breach is not None:
-        b = outcome.breach
-        raise HardwareError(
-            f"safety stop at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): {b.detail}"
-        )
+        stop = f"safety stop at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): " \
+               f"{outcome.breach.detail}"
+    try:
+        summary = run_summary(plan, outcome, ep)
+        write_summary(folder / "summary.json",
+                      with_earlier_run(folder / "summary.json", summary) if recover else summary)
+        if len(outcome.path_t) >= 2 and not recover:
+            from ..figures.run_figures import run_figures
+
+            run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error,
+                        outcome.in_body, folder)
+    except OutputError as exc:  # a full disk after the robot stopped: exit 3 like the run's other failures
+        raise HardwareError(f"{stop}; {exc}" if stop else str(exc)) from None
+    summary["out_dir"] = str(folder)
+    if stop is not None:
+        raise HardwareError(stop)
+    if log_error is not None:
+        raise log_error
     return summary
 
 

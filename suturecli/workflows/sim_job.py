@@ -53,7 +53,7 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     with `ok: false` and infeasible.png written) or DivergenceError (sim.csv and summary.json hold the run
     up to the divergence; the exception's `summary` attribute is the summary).
     """
-    from ..errors import DivergenceError, InfeasibleError, TaskError
+    from ..errors import DivergenceError, InfeasibleError, OutputError, TaskError
     from ..files.writers import write_csv, write_summary
     from ..planning.planner import plan_task
     from ..sim.config import apply_overrides, resolve_settings
@@ -92,8 +92,13 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
         from ..figures.sim_figures import sim_figure_jobs
 
         drawing = start_figures(sim_figure_jobs(result, ev, limits, plan, folder, snapshot_s))
-    write_csv(folder / "sim.csv", sim_csv_header(), *sim_csv_columns(result, ev))
-    write_summary(folder / "summary.json", summary)
+    try:
+        write_csv(folder / "sim.csv", sim_csv_header(), *sim_csv_columns(result, ev))
+        write_summary(folder / "summary.json", summary)
+    except OutputError:  # a full disk: stop at the first file that failed, keep the ones written
+        if drawing is not None:
+            drawing.abandon()
+        raise
     if drawing is not None:
         drawing.finish()
     summary["out_dir"] = str(folder)
