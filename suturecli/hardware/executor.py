@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..errors import HardwareError, TaskError
+from ..errors import HardwareError, LogWriteError, TaskError
 from ..files.writers import JOINT_COLUMNS, TIP_COLUMNS, RowWriter
 from ..model.kinematics import Kinematics
 from ..planning.approach import Route, instrument_state, safe_route
@@ -186,6 +186,8 @@ def _drive(run: RunState, speed_fraction: float, route: Route) -> RunOutcome:
             completed, breach = follow_path(run)
     except ListenNodeLeft as exc:
         breach = Breach("project_stopped", f"robot left its listen node ({exc})")
+    except LogWriteError as exc:  # run.csv cannot be written (a full disk): stop rather than run unrecorded
+        breach = Breach("log", str(exc))
     except HardwareError as exc:
         breach = Breach("link", str(exc))
     except KeyboardInterrupt:
