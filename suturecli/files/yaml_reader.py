@@ -1,4 +1,11 @@
-"""Read YAML files defensively: size, encoding, alias-bomb and shape checks with one-line errors."""
+"""Read YAML files defensively: size, encoding, nesting, tags, duplicated keys, alias bombs and shape, each
+refused in one line naming what and where (TaskError, exit 2).
+
+Before PyYAML builds anything, the event stream (PyYAML's parser is iterative) is checked for nesting
+deeper than MAX_DEPTH (the composer and constructor recurse: 5000 levels were a RecursionError) and for
+tags other than YAML's standard ones (`!!str`, `!!float`, ...). The composed nodes are then checked for a
+key given twice in one mapping, which PyYAML would silently resolve to the last one.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +19,11 @@ from ..errors import TaskError
 
 MAX_FILE_BYTES = 1 << 20
 MAX_EXPANDED_NODES = 100_000
+# The task schema nests 4 deep (sim: plant: joint_damping: [...]), robot files 3 (coupling: joint_to_disc:
+# [[...]]); twice that is room for any hand-written file and far below the recursion limit
+# (tests/test_yaml_limits.py measures the schema's depth).
+MAX_DEPTH = 8
+STANDARD_TAG = "tag:yaml.org,2002:"
 
 
 class SafeLoader(yaml.SafeLoader):
@@ -32,20 +44,32 @@ SafeLoader.add_implicit_resolver(
 )
 
 
-def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
-    """Node count after alias expansion, memoised so a 'billion laughs' file costs linear time."""
-    key = id(node)
-    if key in memo:
-        return memo[key]
-    memo[key] = 1  # guards against recursive aliases
+def _children(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.SequenceNode):
-        size = 1 + sum(_expanded_size(child, memo) for child in node.value)
-    elif isinstance(node, yaml.MappingNode):
-        size = 1 + sum(_expanded_size(k, memo) + _expanded_size(v, memo) for k, v in node.value)
-    else:
-        size = 1
-    memo[key] = min(size, MAX_EXPANDED_NODES + 1)
-    return memo[key]
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
+def _expanded_shape(root: yaml.Node) -> tuple[int, int]:
+    """(node count, collection depth) after alias expansion, memoised per node so a 'billion laughs' file
+    costs linear time, and without recursion (aliases can nest deeper than the text does)."""
+    memo: dict[int, tuple[int, int]] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        kids = _children(node)
+        if done:
+            shapes = [memo[id(k)] for k in kids]
+            size = 1 + sum(s for s, _ in shapes)
+            depth = 1 + max((d for _, d in shapes), default=0) if kids or not isinstance(node, yaml.ScalarNode) else 0
+            memo[id(node)] = (min(size, MAX_EXPANDED_NODES + 1), depth)
+        elif id(node) not in memo:
+            memo[id(node)] = (1, 0)  # in progress: a recursive alias counts once
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if id(k) not in memo)
+    return memo[id(root)]
 
 
 def read_text(path: Path, what: str, max_bytes: int = MAX_FILE_BYTES, kind: str = "YAML") -> str:
@@ -71,11 +95,59 @@ def read_text(path: Path, what: str, max_bytes: int = MAX_FILE_BYTES, kind: str 
         raise TaskError(f"{path}: not UTF-8 text (byte {exc.start}); not a {kind} {what} file") from None
 
 
-def parse_mapping(text: str, source: str, what: str) -> dict[str, Any]:
-    """Parse YAML text into a mapping, refusing empty documents, alias bombs and non-mappings."""
+def _check_events(text: str, source: str, max_depth: int) -> None:
+    """Nesting depth and tags, from the parser's events (iterative: no recursion however deep the file)."""
+    depth = 0
+    for event in yaml.parse(text, Loader=SafeLoader):
+        tag = getattr(event, "tag", None)
+        if tag is not None and tag != "!" and not (tag.startswith(STANDARD_TAG) and tag in SafeLoader.yaml_constructors):
+            line = event.start_mark.line + 1
+            tag = "!!" + tag[len(STANDARD_TAG):] if tag.startswith(STANDARD_TAG) else tag
+            raise TaskError(f"{source}: line {line}: YAML tag {tag!r} is not allowed (only YAML's standard tags, "
+                            f"such as !!str and !!float)")
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > max_depth:
+                line = event.start_mark.line + 1
+                raise TaskError(f"{source}: line {line}: nested more than {max_depth} levels deep (no key of the "
+                                f"schema is nested that deep)")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
+def _check_duplicate_keys(node: yaml.Node, source: str, path: str = "") -> None:
+    """A key given twice in one mapping (PyYAML keeps the last silently): name it and both of its lines."""
+    stack, seen_nodes = [(node, path)], set()
+    while stack:
+        node, path = stack.pop()
+        if id(node) in seen_nodes:  # an alias: checked where it was defined (and a recursive one ends here)
+            continue
+        seen_nodes.add(id(node))
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((child, f"{path}[{i}]") for i, child in enumerate(node.value))
+        elif isinstance(node, yaml.MappingNode):
+            seen: dict[str, int] = {}
+            for key, value in node.value:
+                if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                    name = f"{path}.{key.value}" if path else key.value
+                    line = key.start_mark.line + 1
+                    if key.value in seen:
+                        raise TaskError(f"{source}: key '{name}' is given twice, at line {seen[key.value]} and "
+                                        f"line {line}; keep one")
+                    seen[key.value] = line
+                    stack.append((value, name))
+
+
+def parse_mapping(text: str, source: str, what: str, max_depth: int = MAX_DEPTH) -> dict[str, Any]:
+    """Parse YAML text into a mapping, refusing empty or oversized documents, deep nesting, non-standard
+    tags, duplicated keys, alias bombs and non-mappings."""
     if not text.strip():
         raise TaskError(f"{source}: {what} file is empty")
+    size = len(text.encode("utf-8", errors="surrogatepass"))
+    if size > MAX_FILE_BYTES:
+        raise TaskError(f"{source}: {what} document is {size} bytes, more than {MAX_FILE_BYTES}")
     try:
+        _check_events(text, source, max_depth)
         node = yaml.compose(text, Loader=SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -84,10 +156,15 @@ def parse_mapping(text: str, source: str, what: str) -> dict[str, Any]:
         raise TaskError(f"{source}: unparsable YAML{where}: {problem}") from None
     if node is None:
         raise TaskError(f"{source}: {what} file is empty")
-    if _expanded_size(node, {}) > MAX_EXPANDED_NODES:
+    size, depth = _expanded_shape(node)
+    if size > MAX_EXPANDED_NODES:
         raise TaskError(f"{source}: YAML expands to more than {MAX_EXPANDED_NODES} nodes (alias bomb?)")
+    if depth > max_depth:
+        raise TaskError(f"{source}: nested more than {max_depth} levels deep through its aliases (no key of the "
+                        f"schema is nested that deep)")
     if not isinstance(node, yaml.MappingNode):
         raise TaskError(f"{source}: a {what} file must be a YAML mapping of keys, not a {node.id}")
+    _check_duplicate_keys(node, source)
     try:
         data = SafeLoader(text).get_single_data()
     except yaml.YAMLError as exc:
