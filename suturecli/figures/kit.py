@@ -22,6 +22,7 @@ from ..model.robot import JOINT_NAMES
 from ..planning.segment import INSERT, PHASES, RETRACT, SUTURE, TRANSFER
 
 SCREEN_BUCKETS = 1500  # a series is drawn as min/max pairs of this many buckets (~3000 points)
+SCREEN_POINTS = 5000  # a smooth 3D path is drawn through at most about this many of its samples
 FLOOR_MM = 1e-9  # log axes cannot show exact zeros: errors are drawn no lower than this [mm] ...
 DECADES_BELOW = 1e-6  # ... or than a millionth of their acceptance limit
 PHASE_COLOURS = {INSERT: "#e6f3e6", SUTURE: "#f9e8e8", TRANSFER: "#efefef", RETRACT: "#eee7f5"}
@@ -46,6 +47,20 @@ def save(fig: Any, path: Path, dpi: int = 110) -> Path:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png")
     return path
+
+
+def thin(points: np.ndarray, max_points: int = SCREEN_POINTS) -> np.ndarray:
+    """Every k-th row of a smooth (C2, planned) path and its last row, at most about max_points of them.
+
+    A 3D line of every 1 kHz sample costs matplotlib memory in proportion (224 000 points for 20 throws)
+    and draws no differently; noisy series use `envelope`, which keeps every spike.
+    """
+    points = np.asarray(points)
+    step = max(1, -(-len(points) // max_points))
+    if step == 1:
+        return points
+    keep = np.arange(0, len(points), step)
+    return points[keep] if keep[-1] == len(points) - 1 else points[np.append(keep, len(points) - 1)]
 
 
 def envelope(t: np.ndarray, y: np.ndarray, buckets: int = SCREEN_BUCKETS) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ from ..analysis.metrics import ToolTrace
 from ..planning.planner import Plan
 from ..planning.segment import INSERT, RETRACT, SUTURE, TRANSFER
 from ..spec.task import surface_point, unit_normal
-from .kit import new_figure, save
+from .kit import SCREEN_POINTS, new_figure, save, thin
 
 MAX_SECTIONS = 6  # cross-sections drawn (the first ones; the rest are named in the caption)
 IDEAL = {"color": "#f2a35e", "lw": 5.0, "alpha": 0.55, "solid_capstyle": "round"}  # wide, light, underneath
@@ -78,7 +78,7 @@ def _overview(ax: Any, plan: Plan, trace: ToolTrace) -> None:
     depth = float((trace.p_tool[len(trace.tip) // 2] - plan.trocar) @ line.u)
     ax.plot(*np.stack([line.point(-0.12), line.point(depth)]).T, color="tab:green", ls="--", lw=1.2,
             label="insertion line")
-    ax.plot(*trace.tip.T, color="tab:blue", lw=1.0, label="needle tip")
+    ax.plot(*thin(trace.tip).T, color="tab:blue", lw=1.0, label="needle tip")
     ax.scatter(*plan.trocar, color="tab:red", s=40, depthshade=False, label="trocar")
     ax.set_xlim(mid[0] - size, mid[0] + size)
     ax.set_ylim(mid[1] - size, mid[1] + size)
@@ -104,7 +104,8 @@ def _at_work(ax: Any, plan: Plan, trace: ToolTrace) -> None:
                 label="ideal arc (eq. 28)" if i == 0 else None)
     breaks = np.flatnonzero(np.diff(np.flatnonzero(near)) > 1) + 1
     for i, piece in enumerate(np.split(work, breaks)):
-        ax.plot(*piece.T, **TIP, zorder=6, axlim_clip=True, label="needle tip" if i == 0 else None)
+        ax.plot(*thin(piece, max(2, SCREEN_POINTS // len(task.stitches))).T, **TIP, zorder=6, axlim_clip=True,
+                label="needle tip" if i == 0 else None)
     for i, st in enumerate(task.stitches):
         ax.scatter(*np.asarray(st.entry), color="tab:green", s=30, depthshade=False, zorder=7,
                    label="entry" if i == 0 else None)

@@ -18,6 +18,9 @@ ARM_DOF = 5  # q1..q5 move P and P_tool; q6 rolls the shaft about its own axis
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
+POSE_CHUNK = 4096  # samples whose joint placements are held at once by `poses`
+
+
 class ToolPose(NamedTuple):
     """Tool points and frames in the base frame for one configuration."""
 
@@ -67,19 +70,29 @@ class Kinematics:
         """The tool points of every sample of q (N, 8), as a ToolPose of stacked arrays ((N, 3), R (N, 3, 3)).
 
         One forward kinematics per sample; each frame is then its parent joint's placement times the frame's
-        fixed placement, in one product over all samples (the same numbers as `pose`, a third of its time).
+        fixed placement, in one product per POSE_CHUNK samples (the same numbers as `pose`, a third of its
+        time). Only the returned points and rotations are kept: 120 B per sample for the six of them, not
+        the 4x4 placements of every joint (a 20-throw plan has 224 000 samples).
         """
         model, data = self.model, self.data
         fids = (self._f_P, self._f_tool, self._f_jaw, self._f_flange)
         parents = sorted({model.frames[f].parentJoint for f in fids} | {self._j_yaw})
-        H = {j: np.empty((len(q), 4, 4)) for j in parents}
-        for i in range(len(q)):
-            pin.forwardKinematics(model, data, q[i])
-            for j in parents:
-                H[j][i] = data.oMi[j].homogeneous
-        oMf = [H[model.frames[f].parentJoint] @ model.frames[f].placement.homogeneous for f in fids]
-        return ToolPose(oMf[0][:, :3, 3], oMf[1][:, :3, 3], oMf[2][:, :3, 3], oMf[2][:, :3, :3], oMf[3][:, :3, :3],
-                        H[self._j_yaw][:, :3, 3])
+        placements = [model.frames[f].placement.homogeneous for f in fids]
+        n = len(q)
+        out = ToolPose(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3)),
+                       np.empty((n, 3, 3)), np.empty((n, 3)))
+        for a in range(0, n, POSE_CHUNK):
+            b = min(n, a + POSE_CHUNK)
+            H = {j: np.empty((b - a, 4, 4)) for j in parents}
+            for i in range(a, b):
+                pin.forwardKinematics(model, data, q[i])
+                for j in parents:
+                    H[j][i - a] = data.oMi[j].homogeneous
+            oMf = [H[model.frames[f].parentJoint] @ placement for f, placement in zip(fids, placements)]
+            out.p_base_P[a:b], out.p_base_tool[a:b], out.p_base_jaw[a:b] = (M[:, :3, 3] for M in oMf[:3])
+            out.R_base_jaw[a:b], out.R_base_flange[a:b] = oMf[2][:, :3, :3], oMf[3][:, :3, :3]
+            out.p_base_yaw[a:b] = H[self._j_yaw][:, :3, 3]
+        return out
 
     def R_base_6prime(self) -> np.ndarray:
         """R_0^6' of eq. 34: the joint-6 frame at q6 = 0, from the last forward kinematics in data."""

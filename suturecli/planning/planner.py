@@ -159,35 +159,40 @@ def _dock_to_dock(kin: Kinematics, solver: SegmentSolver, loaded: LoadedTask, ar
 
 
 def sample_segments(kin: Kinematics, plan_segs: list[Segment], rate_hz: float, tip_in_jaw: np.ndarray):
-    """(t, q, qd, qdd, tip_d, segment_of, phase) of solved segments chained on the control-rate grid."""
-    ts, qs, qds, qdds, tips, idx, phases = [], [], [], [], [], [], []
-    t0 = 0.0
+    """(t, q, qd, qdd, tip_d, segment_of, phase) of solved segments chained on the control-rate grid.
+
+    Each segment is sampled straight into arrays of the whole plan (a 20-throw plan has 224 000 samples:
+    per-segment pieces concatenated at the end would hold every array twice).
+    """
     dt = 1.0 / rate_hz
+    counts = []
     for i, seg in enumerate(plan_segs):
-        T = grid_duration(seg.duration_s, rate_hz)
-        seg.duration_s = T
-        n = round(T * rate_hz)
-        last = i == len(plan_segs) - 1
-        k = np.arange(n + 1 if last else n)
+        seg.duration_s = grid_duration(seg.duration_s, rate_hz)
+        n = round(seg.duration_s * rate_hz)
+        counts.append(n + 1 if i == len(plan_segs) - 1 else n)
+    total = sum(counts)
+    t, tip_d = np.empty(total), np.empty((total, 3))
+    seg_of, phase = np.empty(total, dtype=int), np.empty(total, dtype=int)
+    q = qd = qdd = None
+    t0, a = 0.0, 0
+    for i, (seg, n) in enumerate(zip(plan_segs, counts)):
+        T, b = seg.duration_s, a + n
+        k = np.arange(n)
         smp = sample_segment(seg.u, seg.q, T, k * dt, seg.law)
+        if q is None:
+            q, qd, qdd = (np.empty((total, smp.q.shape[1])) for _ in range(3))
         if seg.jaw_path is None:  # a joint-space segment: its jaw is where its joints put it
             poses = kin.poses(smp.q)
-            tip = poses.p_base_jaw + poses.R_base_jaw @ tip_in_jaw
+            tip_d[a:b] = poses.p_base_jaw + poses.R_base_jaw @ tip_in_jaw
         else:
             G, R = seg.jaw_path(smp.u)
-            tip = G + R @ tip_in_jaw
-        ts.append(t0 + k * dt)
-        qs.append(smp.q)
-        qds.append(smp.qd)
-        qdds.append(smp.qdd)
-        tips.append(tip)
-        idx.append(np.full(len(k), i))
-        phases.append(np.full(len(k), seg.phase))
-        t0 += T
-    cat = np.concatenate
-    phase = cat(phases)
+            tip_d[a:b] = G + R @ tip_in_jaw
+        t[a:b] = t0 + k * dt
+        q[a:b], qd[a:b], qdd[a:b] = smp.q, smp.qd, smp.qdd
+        seg_of[a:b], phase[a:b] = i, seg.phase
+        t0, a = t0 + T, b
     phase[0] = phase[-1] = DOCK  # the sequence starts and ends at rest on a dock pose
-    return cat(ts), cat(qs), cat(qds), cat(qdds), cat(tips), cat(idx), phase
+    return t, q, qd, qdd, tip_d, seg_of, phase
 
 
 def _check_transfers(loaded: LoadedTask, segs: list[Segment], t: np.ndarray, q: np.ndarray, tip_d: np.ndarray,
