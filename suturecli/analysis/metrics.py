@@ -84,9 +84,22 @@ def worst_throw(throws: list[ThrowMetrics]) -> dict[str, float]:
     }
 
 
+def joint_margins(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint: the smallest distance to a position limit over the motion [rad], and the sample where.
+
+    One joint at a time: (N, 8) differences of a long motion would cost three times its joints' memory.
+    """
+    q = np.asarray(q)
+    m, k = np.empty(q.shape[1]), np.empty(q.shape[1], dtype=int)
+    for j in range(q.shape[1]):
+        col = np.minimum(q[:, j] - lower[j], upper[j] - q[:, j])
+        k[j] = int(np.argmin(col))
+        m[j] = col[k[j]]
+    return m, k
+
+
 def joint_limit_margin(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[float, int]:
     """Smallest distance to a position limit over the motion [rad], and the joint index."""
-    margin = np.minimum(q - lower, upper - q)
-    per_joint = margin.min(axis=0)
+    per_joint = joint_margins(q, lower, upper)[0]
     j = int(np.argmin(per_joint))
     return float(per_joint[j]), j

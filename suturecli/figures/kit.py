@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.metrics import joint_margins
 from ..model.robot import JOINT_NAMES
 from ..planning.segment import INSERT, PHASES, RETRACT, SUTURE, TRANSFER
 
@@ -127,8 +128,7 @@ def error_panel(ax: Any, t: np.ndarray, err_m: np.ndarray, limit_m: float | None
 
 def margins(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per joint: the smallest distance to a position limit over the motion [rad], and the sample where."""
-    m = np.minimum(q - lower, upper - q)
-    return m.min(axis=0), m.argmin(axis=0)
+    return joint_margins(q, lower, upper)
 
 
 def joint_figure(t: np.ndarray, series: list[tuple[str, np.ndarray, dict[str, Any]]], lower: np.ndarray,

@@ -1,1 +1,1 @@
-"""The project's files on disk: task and robot YAML read defensively, CSV logs and JSON summaries written byte-stable."""
+"""The project's files on disk: task and robot YAML read defensively, results written byte-stable and atomically (a temporary name, then renamed), run logs written beside the control loop."""

@@ -1,4 +1,4 @@
-"""CSV logs and JSON summaries (units in the column names; deterministic formatting)."""
+"""CSV files and JSON summaries (units in the column names; deterministic formatting; written atomically)."""
 
 from __future__ import annotations
 
