@@ -156,6 +156,7 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
         raise TaskError(f"--out: {exc}; use another --out folder") from None
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     log_error: LogWriteError | None = None
+    outcome = None
     try:
         with log:
             outcome = execute(plan, program, ep, log, confirm, recovering=recover)
@@ -166,6 +167,8 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
         log_error = exc
     finally:
         signal.signal(signal.SIGTERM, previous)
+    if outcome is None:  # the log failed outside the supervised loop (which stops on it as cause `log`)
+        raise log_error  # type: ignore[misc]
     stop = None
     if outcome.breach is not None:
         stop = f"safety stop at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): " \
