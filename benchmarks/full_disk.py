@@ -54,15 +54,15 @@ def main() -> None:
             mnt = Path(tmp) / name.replace(" ", "_")
             mnt.mkdir()
             mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={args.size}", "tmpfs", str(mnt)],
-                                     capture_output=True, text=True)
+                                     check=False, capture_output=True, text=True)
             if mounted.returncode != 0:
                 sys.exit(f"cannot mount a tmpfs: {mounted.stderr.strip()}")
             try:
                 _fill(mnt, args.free)
                 out = mnt / "out"
                 out.mkdir()
-                done = subprocess.run([exe, *(c.format(out=out) for c in cmd)], capture_output=True, text=True,
-                                      cwd=tmp, timeout=900)
+                done = subprocess.run([exe, *(c.format(out=out) for c in cmd)], check=False, capture_output=True,
+                                      text=True, cwd=tmp, timeout=900)
                 lines = done.stderr.strip().splitlines()
                 left = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
                 print(f"{name}: exit {done.returncode}, {len(lines)} stderr line(s): "

@@ -136,7 +136,8 @@ def small_disk(tmp_path):
     """A 256 KiB tmpfs (root only: skipped where mount is not permitted)."""
     mnt = tmp_path / f"disk-{uuid.uuid4().hex[:6]}"
     mnt.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mnt)], capture_output=True)
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mnt)], check=False,
+                          capture_output=True)
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
     try:
@@ -148,8 +149,9 @@ def small_disk(tmp_path):
 def test_plan_onto_a_full_tmpfs(small_disk):
     """A real full disk: plan.csv does not fit in 256 KiB; one line, exit 1, no half file, nothing left over."""
     out = small_disk / "plan"
-    done = subprocess.run([str(Path(sys.executable).with_name("suture")), "plan", str(default_task_path()), "--out", str(out), "--no-figures"],
-                          capture_output=True, text=True, env={**os.environ})
+    exe = str(Path(sys.executable).with_name("suture"))
+    done = subprocess.run([exe, "plan", str(default_task_path()), "--out", str(out), "--no-figures"],
+                          check=False, capture_output=True, text=True, env={**os.environ})
     assert done.returncode == 1, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "plan.csv: cannot write (No space left on device)" in lines[0], done.stderr

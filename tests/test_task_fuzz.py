@@ -91,6 +91,7 @@ def test_suture_check_subprocess_on_hostile_files(tmp_path, name):
     path = tmp_path / "task.yaml"
     path.write_bytes(SUBPROCESS_CASES[name])
     exe = Path(sys.executable).with_name("suture")
-    done = subprocess.run([str(exe), "check", str(path)], capture_output=True, text=True, timeout=300)
+    done = subprocess.run([str(exe), "check", str(path)], check=False, capture_output=True, text=True,
+                          timeout=300)
     _assert_clean(done.returncode, done.stdout + done.stderr)
     assert (done.returncode == 0) == (name == "valid, planned"), done.stderr

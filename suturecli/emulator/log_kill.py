@@ -9,6 +9,7 @@ with SIGKILL; the rows lost are the time from the last row in the file to the ki
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -89,6 +90,6 @@ def log_kill_trial(run_args: list[str], out: Path, kill_plan_s: float, timeout_s
     body, cut = lines[1:-1], lines[-1]
     torn = sum(len(line.split(",")) != width for line in body) + (cut != "")
     t = [float(line.split(",")[0]) for line in body if len(line.split(",")) == width]
-    gaps = sorted(b - a for a, b in zip(t, t[1:]))
+    gaps = sorted(b - a for a, b in itertools.pairwise(t))
     period = gaps[len(gaps) // 2] if gaps else 0.0
     return LogKill(len(t), torn, killed_at - origin - t[-1], period + POLL_S, period)
