@@ -6,6 +6,8 @@
   Joints q1..q8: joint_1..joint_6 (TM5-700), wrist_pitch, wrist_yaw.
   Frames: flange (TM tool flange), instrument_base (P, start of the shaft on the flange axis),
   shaft_end (P_tool, wrist-pitch axis), jaw_tip.
+  Collision shapes: the arm's are the bounding boxes (base: cylinder) of Techman's own collision meshes in each
+  link frame, the instrument's its adapter box, 8 mm shaft and wrist; pairs allowed to touch: tm5_700_lnd.srdf.
 -->
 <robot name="tm5_700_lnd">
   <material name="tm_white"><color rgba="0.92 0.92 0.92 1"/></material>
@@ -25,6 +27,10 @@
       <geometry><cylinder radius="0.075" length="0.1452"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0335" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.089" length="0.067"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_1" type="revolute">
@@ -45,6 +51,10 @@
       <geometry><cylinder radius="0.065" length="0.16"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0 -0.0055 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.130 0.141 0.152"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_2" type="revolute">
@@ -65,6 +75,10 @@
       <geometry><box size="0.40 0.09 0.09"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0.165 0 -0.1455" rpy="0 0 0"/>
+      <geometry><box size="0.452 0.124 0.163"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_3" type="revolute">
@@ -85,6 +99,10 @@
       <geometry><box size="0.36 0.07 0.07"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0.149 0.002 -0.0155" rpy="0 0 0"/>
+      <geometry><box size="0.416 0.122 0.119"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_4" type="revolute">
@@ -105,6 +123,10 @@
       <geometry><cylinder radius="0.05" length="0.12"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.003 0.002" rpy="0 0 0"/>
+      <geometry><box size="0.098 0.114 0.102"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_5" type="revolute">
@@ -125,6 +147,10 @@
       <geometry><cylinder radius="0.05" length="0.10"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.0005 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.092 0.119 0.095"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_6" type="revolute">
@@ -145,6 +171,10 @@
       <geometry><cylinder radius="0.045" length="0.04"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.0305 -0.006" rpy="0 0 0"/>
+      <geometry><box size="0.088 0.149 0.118"/></geometry>
+    </collision>
   </link>
 
   <!-- ============ Instrument adapter, EndoWrist housing and disc servos (assumed, see README) ============ -->
@@ -165,6 +195,10 @@
       <geometry><box size="0.08 0.11 0.12"/></geometry>
       <material name="adapter_blue"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.015 0.06" rpy="0 0 0"/>
+      <geometry><box size="0.08 0.11 0.12"/></geometry>
+    </collision>
   </link>
 
   <joint name="adapter_joint" type="fixed">
@@ -184,6 +218,10 @@
       <geometry><cylinder radius="0.004" length="0.4162"/></geometry>
       <material name="steel"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.2081" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.004" length="0.4162"/></geometry>
+    </collision>
   </link>
 
   <joint name="shaft_joint" type="fixed">
@@ -220,6 +258,10 @@
       <geometry><cylinder radius="0.004" length="0.009"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0045" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.004" length="0.009"/></geometry>
+    </collision>
   </link>
 
   <joint name="wrist_yaw" type="revolute">
@@ -240,6 +282,10 @@
       <geometry><box size="0.0015 0.004 0.0102"/></geometry>
       <material name="steel"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0051" rpy="0 0 0"/>
+      <geometry><box size="0.0015 0.004 0.0102"/></geometry>
+    </collision>
   </link>
 
   <joint name="jaw_tip_joint" type="fixed">

@@ -25,6 +25,8 @@ INFEASIBLE_CATEGORIES: dict[str, str] = {
     "speed": "a joint or disc faster than its speed limit",
     "docking": "no way in or out through the port: docking, insertion depth, the port's line, no safe approach",
     "tissue": "the needle would enter the tissue outside a throw",
+    "collision": "a link would come closer than environment.clearance_m to the table, the patient or an obstacle, "
+                 "or touch another link",
     "convergence": "the tip compensation (eq. 37-38) did not reach its tolerance",
     "geometry": "a sweep variant whose geometry is impossible (e.g. a chord longer than the needle's diameter)",
 }

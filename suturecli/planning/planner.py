@@ -17,7 +17,9 @@ from ..errors import InfeasibleError, Where
 from ..model.kinematics import Kinematics, needle_tip_offset
 from ..model.robot import JOINT_NAMES, Robot, load_robot
 from ..spec.task import LoadedTask, surface_point, unit_normal
+from ..model.collision import CollisionModel
 from .arc import Arc, arc_theta, jaw_frames, plan_arc
+from .collision import Sweep, check_motion
 from .docking import insertion, retraction
 from .reach import check_reach, start_shortfall
 from .segment import DOCK, JawPath, Segment
@@ -45,6 +47,7 @@ class Plan:
     pipeline_time_s: float
     waypoint_count: int
     timings: dict[str, float] = field(default_factory=dict)  # stage -> seconds
+    clearance: Sweep | None = None  # the closest approaches to the scene and of the arm to itself
 
     @property
     def trocar(self) -> np.ndarray:
@@ -226,11 +229,25 @@ def _check_speed(plan_segs: list[Segment], t: np.ndarray, q: np.ndarray, qd: np.
             else f"lower {key}", q[k])
 
 
-def plan_task(loaded: LoadedTask, kin: Kinematics | None = None) -> Plan:
+def _check_collisions(loaded: LoadedTask, robot: Robot, segs: list[Segment], t: np.ndarray, q: np.ndarray,
+                      qd: np.ndarray, qdd: np.ndarray, seg_of: np.ndarray, instrument_in_patient: bool) -> Sweep:
+    """Every link clear of the scene and of itself over the whole plan (planning/collision.py)."""
+    model = CollisionModel(robot, loaded.task, instrument_in_patient)
+    try:
+        return check_motion(model, t, q, qd, qdd, Where(), "the plan")
+    except InfeasibleError as exc:
+        seg = segs[int(seg_of[np.searchsorted(t, exc.where.time_s)])]
+        raise exc.locate(segment=seg.label, stitch=seg.stitch + 1) from None
+
+
+def plan_task(loaded: LoadedTask, kin: Kinematics | None = None, collisions: bool = True,
+              instrument_in_patient: bool = True) -> Plan:
     """Solve a validated task into a smooth, RCM-respecting 8-joint trajectory.
 
     kin: the kinematics of the task's robot, to reuse across plans of one robot (its reach figures are
-    computed once per Kinematics); None loads the task's robot.
+    computed once per Kinematics); None loads the task's robot. collisions: False skips the collision
+    check (benchmarks only); instrument_in_patient: False for an air run (the instrument keeps out of the
+    real patient too).
     """
     task = loaded.task
     if kin is None:
@@ -272,14 +289,18 @@ def plan_task(loaded: LoadedTask, kin: Kinematics | None = None) -> Plan:
     t, q, qd, qdd, tip_d, seg_of, phase = sample_segments(kin, segs, task.motion.rate_hz, tip_in_jaw)
     _check_transfers(loaded, segs, t, q, tip_d, seg_of)
     _check_speed(segs, t, q, qd, seg_of, robot)
+    t_sampled = time.perf_counter()
+    clearance = (_check_collisions(loaded, robot, segs, t, q, qd, qdd, seg_of, instrument_in_patient)
+                 if collisions else None)
     t_end = time.perf_counter()
     timings = {
         "start_search_s": t_start_found - t_start,
         "waypoints_s": t_solved - t_start_found,
-        "trajectory_s": t_end - t_solved,
+        "trajectory_s": t_sampled - t_solved,
+        "collision_s": t_end - t_sampled,
     }
     return Plan(loaded, robot, arcs, segs, t, q, qd, qdd, tip_d, seg_of, phase, tip_in_jaw, t_end - t_start,
-                sum(len(s.u) for s in segs), timings)
+                sum(len(s.u) for s in segs), timings, clearance)
 
 
 def surface_height(loaded: LoadedTask, points: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from .environment import PATIENT_MARGIN_M, BoxShape, Environment
 from .resources import DEFAULT_ROBOT
 from .sweep_model import Sweep
 from .tissue_params import TissueModel
@@ -251,6 +252,8 @@ class Task(_Section):
     docking: Docking = Docking()
     sim: Sim = Sim()
     run: Run = Run()
+    environment: Environment = Field(default_factory=Environment,
+                                     description="the table, the patient and the obstacles (collision checks)")
     sweep: Sweep | None = Field(default=None, description="variants for `suture batch` (others ignore it)")
 
 
@@ -274,6 +277,24 @@ def body_normal(task: Task) -> np.ndarray:
     """The body wall's outward unit normal (body.normal, default the tissue normal)."""
     n = np.asarray(task.body.normal if task.body.normal is not None else task.tissue.normal, dtype=float)
     return n / np.linalg.norm(n)
+
+
+def patient_box(task: Task) -> BoxShape:
+    """The patient's box: `environment.patient.box`, or by default the axis-aligned box around the body
+    cylinder (body.radius_m + PATIENT_MARGIN_M about the trocar along the wall) from the table up to the
+    highest point of the wall within that radius."""
+    env = task.environment
+    if env.patient is not None:
+        return env.patient.box
+    n = body_normal(task)
+    trocar = np.asarray(task.trocar, dtype=float)
+    r = float(task.body.radius_m) + PATIENT_MARGIN_M
+    # extent of the wall disc (radius r, normal n) along each base axis: r sqrt(1 - n_i^2)
+    half = r * np.sqrt(np.clip(1.0 - n * n, 0.0, 1.0))
+    top = float(trocar[2] + half[2])
+    bottom = float(env.table_z_m)
+    return BoxShape(center_m=(float(trocar[0]), float(trocar[1]), 0.5 * (top + bottom)),
+                    size_m=(float(2.0 * half[0]), float(2.0 * half[1]), max(top - bottom, 1e-3)))
 
 
 def surface_point(task: Task) -> np.ndarray:
