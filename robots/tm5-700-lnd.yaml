@@ -3,7 +3,6 @@
 # hardware settings. Provenance of every number: robots/README.md.
 name: tm5-700-lnd
 urdf: tm5_700_lnd.urdf
-srdf: tm5_700_lnd.srdf      # link pairs allowed to touch (never checked for self-collision)
 
 # Calibration overrides applied to the URDF at load time (null = the URDF's nominal value).
 # `suture calibrate tip` writes here.

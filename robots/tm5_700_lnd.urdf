@@ -7,7 +7,7 @@
   Frames: flange (TM tool flange), instrument_base (P, start of the shaft on the flange axis),
   shaft_end (P_tool, wrist-pitch axis), jaw_tip.
   Collision shapes: the arm's are the bounding boxes (base: cylinder) of Techman's own collision meshes in each
-  link frame, the instrument's its adapter box, 8 mm shaft and wrist; pairs allowed to touch: tm5_700_lnd.srdf.
+  link frame, the instrument's its adapter box, 8 mm shaft and wrist; pairs allowed to touch: <disable_collisions> at the end.
 -->
 <robot name="tm5_700_lnd">
   <material name="tm_white"><color rgba="0.92 0.92 0.92 1"/></material>
@@ -76,8 +76,16 @@
       <material name="tm_white"/>
     </visual>
     <collision>
-      <origin xyz="0.165 0 -0.1455" rpy="0 0 0"/>
-      <geometry><box size="0.452 0.124 0.163"/></geometry>
+      <origin xyz="0.005 0 -0.1456" rpy="0 0 0"/>
+      <geometry><box size="0.131 0.123 0.163"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.165 0 -0.146" rpy="0 0 0"/>
+      <geometry><box size="0.190 0.120 0.119"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.3255 0 -0.1446" rpy="0 0 0"/>
+      <geometry><box size="0.131 0.122 0.161"/></geometry>
     </collision>
   </link>
 
@@ -100,8 +108,16 @@
       <material name="tm_white"/>
     </visual>
     <collision>
-      <origin xyz="0.149 0.002 -0.0155" rpy="0 0 0"/>
-      <geometry><box size="0.416 0.122 0.119"/></geometry>
+      <origin xyz="0.0055 0.002 -0.02" rpy="0 0 0"/>
+      <geometry><box size="0.129 0.122 0.094"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.175 0.0005 -0.016" rpy="0 0 0"/>
+      <geometry><box size="0.210 0.090 0.118"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.3185 0.0002 -0.0157" rpy="0 0 0"/>
+      <geometry><box size="0.077 0.091 0.119"/></geometry>
     </collision>
   </link>
 
@@ -300,4 +316,28 @@
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>
     </inertial>
   </link>
+
+  <!-- ===================== Pairs of links allowed to touch ===================== -->
+  <!-- Never checked for self-collision (MoveIt's SRDF <disable_collisions>, kept in this one file so every
+       copy of the robot carries it; URDF readers skip the element). Every other pair of links, and every
+       link against the table, the patient and the obstacles of a task, is checked (robots/README.md). -->
+  <!-- TM5-700 arm: Techman's own list (tmr_ros2 tm_moveit_config_tm5-700/config/tm5-700.srdf) -->
+  <disable_collisions link1="link_0" link2="link_1" reason="Adjacent"/>
+  <disable_collisions link1="link_0" link2="link_2" reason="Never"/>
+  <disable_collisions link1="link_1" link2="link_2" reason="Adjacent"/>
+  <disable_collisions link1="link_2" link2="link_3" reason="Adjacent"/>
+  <disable_collisions link1="link_3" link2="link_4" reason="Adjacent"/>
+  <disable_collisions link1="link_4" link2="link_5" reason="Adjacent"/>
+  <disable_collisions link1="link_5" link2="link_6" reason="Adjacent"/>
+  <!-- Wrist modules two apart: the bounding boxes of their housings (the URDF's collision shapes) stay within
+       10 mm (link_3, link_5) and 8 mm (link_4, link_6) of each other at every pose (3000 random poses within
+       the limits; robots/README.md), so a check would always fire; Techman's meshes of them never meet -->
+  <disable_collisions link1="link_3" link2="link_5" reason="Never"/>
+  <disable_collisions link1="link_4" link2="link_6" reason="Never"/>
+  <!-- adapter and instrument: each joined to the next; the wrist's own travel keeps the jaw off the shaft -->
+  <disable_collisions link1="link_6" link2="flange" reason="Adjacent"/>
+  <disable_collisions link1="flange" link2="instrument_base" reason="Adjacent"/>
+  <disable_collisions link1="instrument_base" link2="wrist_pitch_link" reason="Adjacent"/>
+  <disable_collisions link1="wrist_pitch_link" link2="jaw_link" reason="Adjacent"/>
+  <disable_collisions link1="instrument_base" link2="jaw_link" reason="Never"/>
 </robot>

@@ -4,7 +4,7 @@ Robot shapes come from the URDF's <collision> elements (robots/README.md "Collis
 pairs allowed to touch from the robot's SRDF. The scene is the task's `environment`: the table (a half-space
 z <= table_z_m), the patient (a box) and the obstacles (boxes, cylinders). Pairs checked:
 
-- every robot shape against every other one on another joint, except the SRDF's pairs (required
+- every robot shape against every other one on another joint, except the pairs allowed to touch (required
   distance > 0: "out of itself");
 - every robot shape against every scene object, at least `environment.clearance_m` away, except the base
   (link_0) against the table it stands on, and the instrument (shaft, wrist, jaw) against the patient: the
@@ -16,7 +16,6 @@ Distances are coal's (GJK/EPA, signed: negative when shapes overlap), never samp
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import coal
 import numpy as np
@@ -75,28 +74,21 @@ def _link_of(robot: Robot, geom: pin.GeometryObject) -> str:
 
 
 def _disabled_pairs(robot: Robot) -> set[frozenset[str]]:
-    """Link pairs of the robot's SRDF <disable_collisions> (empty without an SRDF)."""
+    """Link pairs allowed to touch: the URDF's MoveIt-style <disable_collisions link1=.. link2=../> elements."""
     import xml.etree.ElementTree as ET
 
-    ref = robot.config.srdf
-    if ref is None:
-        return set()
-    path = (Path(robot.yaml_path).parent / ref).resolve()
-    try:
-        root = ET.fromstring(path.read_text(encoding="utf-8"))
-    except (OSError, ET.ParseError) as exc:
-        raise TaskError(f"{robot.yaml_path}: srdf: cannot read {path} ({exc})") from None
+    root = ET.fromstring(robot.urdf_text)
     return {frozenset((d.get("link1", ""), d.get("link2", ""))) for d in root.iter("disable_collisions")}
 
 
 class CollisionModel:
     """A robot's collision shapes with one task's scene: pin.GeometryModel, its data and the checked pairs.
 
-    `instrument_in_patient`: False for an air run, where the instrument must keep out of the (real)
-    patient too.
+    With `environment.instrument_enters_patient` false (an air run) the instrument keeps out of the patient too.
     """
 
-    def __init__(self, robot: Robot, task: Task, instrument_in_patient: bool = True) -> None:
+    def __init__(self, robot: Robot, task: Task) -> None:
+        instrument_in_patient = task.environment.instrument_enters_patient
         model = robot.model
         geom = pin.buildGeomFromUrdfString(model, robot.urdf_text, pin.GeometryType.COLLISION)
         robot_ids = list(range(geom.ngeoms))
@@ -170,7 +162,13 @@ class CollisionModel:
     def distances(self, q: np.ndarray) -> np.ndarray:
         """Signed distance of every checked pair at joints q (8,) [m] (coal; negative: overlapping)."""
         pin.computeDistances(self.model, self.data, self.geom, self.geom_data, np.asarray(q, dtype=float))
-        return np.fromiter((r.min_distance for r in self.geom_data.distanceResults), float, len(self.pairs))
+        return np.array([r.min_distance for r in self.geom_data.distanceResults])
+
+    def pair_distance(self, q: np.ndarray, k: int) -> float:
+        """Signed distance of pair k alone at joints q [m]."""
+        pin.updateGeometryPlacements(self.model, self.data, self.geom, self.geom_data, np.asarray(q, dtype=float))
+        pin.computeDistance(self.geom, self.geom_data, k)
+        return float(self.geom_data.distanceResults[k].min_distance)
 
     def nearest_points(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The two nearest points of pair k at the last `distances` call (base frame) [m]."""

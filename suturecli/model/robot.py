@@ -192,8 +192,6 @@ class RobotConfig(_Section):
 
     name: str
     urdf: str
-    srdf: str | None = Field(default=None, description="link pairs allowed to touch (MoveIt SRDF "
-                             "<disable_collisions>), beside the robot YAML; none: every pair is checked")
     tool: ToolSection = ToolSection()
     tm: TmSection = TmSection()
     servo: ServoSection | None = None

@@ -5,7 +5,8 @@ PTP interpolates). A direct move can sweep the instrument through the body far f
 laceration of the wall), so each candidate route is sampled and checked against the body model:
 direct; withdrawn along the instrument's own axis first; through a pose further out on the port's
 line; or both. The first route whose every sample keeps the whole instrument outside the body with
-a margin wins; if none does, nothing moves.
+a margin, and every link clear of the scene and of itself (planning/collision.py), wins; if none does,
+nothing moves.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ import numpy as np
 from ..errors import InfeasibleError, Where
 from ..model.kinematics import ARM_DOF, Kinematics, needle_points_in_jaw, pose_rcm_error
 from ..spec.task import LoadedTask
+from ..model.collision import CollisionModel
 from .body import NEEDLE_SAMPLES, Body, BodyMonitor, body_of, instrument_in_body, lowest_wall_height
+from .collision import collision_error, ptp_sweep
 from .line import line_through, solve_on_line
 from .start import flange_ik
 
@@ -98,6 +101,19 @@ def route_clear(kin: Kinematics, loaded: LoadedTask, body: Body, poses: list[np.
     return worst
 
 
+def route_collision(model: CollisionModel, route: Route) -> InfeasibleError | None:
+    """The first collision along a route's PTP moves (a link and the scene, or the arm and itself), or None."""
+    for n, (a, b) in enumerate(itertools.pairwise(route.poses)):
+        if np.abs(b - a).max() < 1e-12:
+            continue
+        path = ptp_path(a, b)
+        result = ptp_sweep(model, path)
+        if result.violation is not None:
+            return collision_error(model, result, np.linspace(0.0, 1.0, len(path)), path, Where(segment="approach"),
+                                   f"approach ({route.description}), move {n + 1}", timed=False)
+    return None
+
+
 def _over_body(body: Body, p_jaw: np.ndarray) -> np.ndarray:
     rel = p_jaw - body.trocar
     h = rel @ body.normal
@@ -164,9 +180,16 @@ def safe_route(kin: Kinematics, loaded: LoadedTask, q_now: np.ndarray, q_dock: n
                              f"withdraw {w * 1e3:.0f} mm, then the port's line {v * 1e3:.0f} mm further out")
                        for v, qp in pres]
     margin = min(MARGIN_M, 0.5 * loaded.task.docking.standoff_m)  # the dock pose itself keeps standoff_m
+    collisions = CollisionModel(kin.robot, loaded.task)
+    blocked: InfeasibleError | None = None
     for route in candidates:
         if route_clear(kin, loaded, body, route.poses) >= margin:
-            return route
+            hit = route_collision(collisions, route)
+            if hit is None:
+                return route
+            blocked = blocked or hit
+    if blocked is not None:  # routes that keep out of the body, each blocked by the scene or the arm itself
+        raise blocked
     raise InfeasibleError(
         "no safe approach to the dock pose: every route tried from the robot's current pose (direct, "
         "withdrawn along the instrument, through the port's line) passes through the body", "docking",

@@ -8,7 +8,7 @@ samples it bounds how much each distance can have shrunk since a checked sample:
 A pair at distance d_k (sample i) that must keep c_k is safe at every later sample, and between them,
 while S_jk - S_ik < d_k - c_k (C3). Only the sample where the first pair's margin is used up is checked
 next: densely near contact, rarely far from it, and never a collision missed between checks. The
-smallest distance is refined around the closest checked sample (coarse passes over the samples between
+smallest distance is refined, for the pair that has it, around the closest checked sample (coarse passes over the samples between
 its neighbours, narrowing to every sample near the best).
 """
 
@@ -53,41 +53,40 @@ def joint_travel(t: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.nd
     return np.vstack([np.zeros((1, a.shape[1])), np.cumsum(dt[:, None] * np.maximum(a[:-1], a[1:]), axis=0)])
 
 
-def _next_check(Q: np.ndarray, R: np.ndarray, i: int, margin: np.ndarray) -> int:
-    """The first sample after i where some pair may have used up its margin (eq. C3); len(Q) if none."""
-    n = len(Q)
-    block = 64
-    a = i + 1
-    while a < n:
-        b = min(n, a + block)
-        used = (((Q[a:b] - Q[i]) @ R.T) >= margin).any(axis=1)
-        if used.any():
-            return a + int(np.argmax(used))
-        a, block = b, block * 2
-    return n
+def pair_groups(model: CollisionModel) -> tuple[np.ndarray, np.ndarray]:
+    """(group of each pair, (groups, nv) levers): the scene pairs, and the self pairs by the first joint that
+    changes their distance; each group's levers are the largest of its pairs' (which only enlarges S)."""
+    first = np.argmax(model.levers > 0.0, axis=1)
+    key = np.where(model.is_self, first + 1, 0)
+    groups, index = np.unique(key, return_inverse=True)
+    R = np.array([model.levers[index == g].max(axis=0) for g in range(len(groups))])
+    return index, R
 
 
-def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, mask: np.ndarray) -> Closest | None:
-    best: tuple[float, int, int] | None = None
+def _next_check(S: np.ndarray, i: int, group_margin: np.ndarray) -> int:
+    """The first sample after i where some group of pairs may have used up its margin (eq. C3)."""
+    return int(min(np.searchsorted(S[:, g], S[i, g] + m, side="left") for g, m in enumerate(group_margin)))
+
+
+def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> Closest:
+    """The sample of `rows` where pair k is closest."""
+    best: tuple[float, int] | None = None
     for i in rows:
-        d = model.distances(q[i])
-        k = int(np.argmin(np.where(mask, d, np.inf)))
-        if best is None or d[k] < best[0]:
-            best = (float(d[k]), int(i), k)
-    if best is None:
-        return None
-    model.distances(q[best[1]])
-    p = model.pairs[best[2]]
-    return Closest(best[0], (p.a, p.b), best[1], tuple(float(v) for v in model.nearest_points(best[2])[0]))
+        d = model.pair_distance(q[i], k)
+        if best is None or d < best[0]:
+            best = (d, int(i))
+    model.pair_distance(q[best[1]], k)
+    p = model.pairs[k]
+    return Closest(best[0], (p.a, p.b), best[1], tuple(float(v) for v in model.nearest_points(k)[0]))
 
 
-def _refine(model: CollisionModel, q: np.ndarray, lo: int, hi: int, start: int, mask: np.ndarray) -> Closest:
-    """The closest sample of the pairs in `mask` in [lo, hi]: coarse passes, each REFINE_SAMPLES samples wide
-    around the previous one's best, down to every sample."""
-    best = _closest(model, q, np.array([start]), mask)
+def _refine(model: CollisionModel, q: np.ndarray, lo: int, hi: int, start: int, k: int) -> Closest:
+    """The closest sample of pair k (the closest at the checked samples) in [lo, hi]: coarse passes, each
+    REFINE_SAMPLES samples wide around the previous one's best, down to every sample."""
+    best = _closest(model, q, np.array([start]), k)
     stride = max(1, (hi - lo) // REFINE_SAMPLES)
     while True:
-        found = _closest(model, q, np.arange(lo, hi + 1, stride), mask)
+        found = _closest(model, q, np.arange(lo, hi + 1, stride), k)
         best = found if found.distance_m < best.distance_m else best
         if stride == 1:
             return best
@@ -98,19 +97,20 @@ def _refine(model: CollisionModel, q: np.ndarray, lo: int, hi: int, start: int, 
 def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None,
           stop_at_violation: bool = True) -> Sweep:
     """Check a motion (t (N,), q, qd, qdd (N, 8)) by conservative advancement (eq. C2-C3)."""
-    Q = joint_travel(t, qd, qdd)
+    group, R = pair_groups(model)
+    S = joint_travel(t, qd, qdd) @ R.T  # (N, groups) eq. C2
     n = len(t)
     checked: list[int] = []
-    best = {True: (np.inf, -1), False: (np.inf, -1)}  # self?: (distance, position in `checked`)
+    best = {True: (np.inf, -1, -1), False: (np.inf, -1, -1)}  # self?: (distance, position in `checked`, pair)
     violation = None
     i = 0
     while i < n:
         d = model.distances(q[i])
         checked.append(i)
         for kind in (True, False):
-            sel = model.is_self == kind
-            if sel.any() and d[sel].min() < best[kind][0]:
-                best[kind] = (float(d[sel].min()), len(checked) - 1)
+            k = int(np.argmin(np.where(model.is_self == kind, d, np.inf)))
+            if model.is_self[k] == kind and d[k] < best[kind][0]:
+                best[kind] = (float(d[k]), len(checked) - 1, k)
         margin = d - model.required
         if (margin <= 0.0).any():
             violation = violation or (i, int(np.argmin(margin)))
@@ -118,22 +118,25 @@ def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
                 break
             i += 1
             continue
-        i = _next_check(Q, model.levers, i, margin)
+        group_margin = np.full(len(R), np.inf)
+        np.minimum.at(group_margin, group, margin)
+        i = max(_next_check(S, i, group_margin), i + 1)
     out = {}
     for kind in (True, False):
-        pos = best[kind][1]
+        _, pos, k = best[kind]
         if pos < 0:
             out[kind] = None
             continue
         lo = checked[pos - 1] if pos > 0 else checked[pos]
         hi = checked[pos + 1] if pos + 1 < len(checked) else checked[pos]
-        out[kind] = _refine(model, q, lo, hi, checked[pos], model.is_self == kind)
+        out[kind] = _refine(model, q, lo, hi, checked[pos], k)
     return Sweep(out[False], out[True], violation, len(checked))
 
 
 def collision_error(model: CollisionModel, result: Sweep, t: np.ndarray, q: np.ndarray, where: Where,
-                    what: str) -> InfeasibleError:
-    """The infeasibility of a motion's first violation: the two bodies, the time and the place."""
+                    what: str, timed: bool = True) -> InfeasibleError:
+    """The infeasibility of a motion's first violation: the two bodies, the time (or, `timed` false, how far
+    along the motion) and the place."""
     i, k = result.violation
     d = model.distances(q[i])[k]
     point = model.nearest_points(k)[0]
@@ -142,17 +145,29 @@ def collision_error(model: CollisionModel, result: Sweep, t: np.ndarray, q: np.n
     gap = f"{d * 1e3:.1f} mm apart" if d > 0.0 else f"overlapping by {-d * 1e3:.1f} mm"
     remedy = ("move the obstacle, or the trocar and the stitches, so the arm can pass" if not p.self_pair
               else "move the trocar or the stitches: the arm folds onto itself here")
-    msg = (f"{what} at t = {t[i]:.3f} s: {p.a} and {p.b} {gap} at {np.round(point, 3).tolist()} m "
-           f"(they must keep {need})")
-    return InfeasibleError(msg, "collision",
-                           where.filled(Where(time_s=float(t[i]), point_m=tuple(float(v) for v in point))),
-                           remedy, q[i])
+    when = f"at t = {t[i]:.3f} s" if timed else f"{(t[i] - t[0]) / max(t[-1] - t[0], 1e-12):.0%} of the way"
+    msg = f"{what} {when}: {p.a} and {p.b} {gap} at {np.round(point, 3).tolist()} m (they must keep {need})"
+    found = Where(time_s=float(t[i]) if timed else None, point_m=tuple(float(v) for v in point))
+    return InfeasibleError(msg, "collision", where.filled(found), remedy, q[i])
 
 
-def check_motion(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None,
-                 where: Where, what: str) -> Sweep:
-    """Sweep a motion; raises InfeasibleError (category `collision`) at its first violation."""
-    result = sweep(model, t, q, qd, qdd)
-    if result.violation is not None:
-        raise collision_error(model, result, t, q, where, what)
-    return result
+def ptp_sweep(model: CollisionModel, path: np.ndarray) -> Sweep:
+    """A straight joint-space move's samples (M, 8) checked, with the path parameter s in [0, 1] as time (the
+    bound of eq. C2 then holds per unit of s, whatever the move's speed)."""
+    s = np.linspace(0.0, 1.0, len(path))
+    return sweep(model, s, path, np.tile(path[-1] - path[0], (len(path), 1)))
+
+
+def clearance_summary(result: Sweep | None, t: np.ndarray) -> dict:
+    """summary.json keys of a motion's closest approaches: to the scene (`clearance_min_m`, `clearance_pair`,
+    `clearance_time_s`) and of the robot to itself (`self_clearance_min_m`, `self_clearance_pair`)."""
+    if result is None:
+        return {}
+    out: dict = {}
+    for prefix, c in (("clearance", result.scene), ("self_clearance", result.self_)):
+        out[f"{prefix}_min_m"] = None if c is None else c.distance_m
+        out[f"{prefix}_pair"] = None if c is None else list(c.pair)
+        if prefix == "clearance":
+            out["clearance_time_s"] = None if c is None else float(t[c.index])
+            out["clearance_point_m"] = None if c is None else list(c.point_m)
+    return out

@@ -19,7 +19,7 @@ from ..model.robot import JOINT_NAMES, Robot, load_robot
 from ..spec.task import LoadedTask, surface_point, unit_normal
 from ..model.collision import CollisionModel
 from .arc import Arc, arc_theta, jaw_frames, plan_arc
-from .collision import Sweep, check_motion
+from .collision import Sweep, collision_error, sweep
 from .docking import insertion, retraction
 from .reach import check_reach, start_shortfall
 from .segment import DOCK, JawPath, Segment
@@ -230,24 +230,22 @@ def _check_speed(plan_segs: list[Segment], t: np.ndarray, q: np.ndarray, qd: np.
 
 
 def _check_collisions(loaded: LoadedTask, robot: Robot, segs: list[Segment], t: np.ndarray, q: np.ndarray,
-                      qd: np.ndarray, qdd: np.ndarray, seg_of: np.ndarray, instrument_in_patient: bool) -> Sweep:
+                      qd: np.ndarray, qdd: np.ndarray, seg_of: np.ndarray) -> Sweep:
     """Every link clear of the scene and of itself over the whole plan (planning/collision.py)."""
-    model = CollisionModel(robot, loaded.task, instrument_in_patient)
-    try:
-        return check_motion(model, t, q, qd, qdd, Where(), "the plan")
-    except InfeasibleError as exc:
-        seg = segs[int(seg_of[np.searchsorted(t, exc.where.time_s)])]
-        raise exc.locate(segment=seg.label, stitch=seg.stitch + 1) from None
+    model = CollisionModel(robot, loaded.task)
+    result = sweep(model, t, q, qd, qdd)
+    if result.violation is not None:
+        seg = segs[int(seg_of[result.violation[0]])]
+        raise collision_error(model, result, t, q, Where(segment=seg.label, stitch=seg.stitch + 1), seg.label)
+    return result
 
 
-def plan_task(loaded: LoadedTask, kin: Kinematics | None = None, collisions: bool = True,
-              instrument_in_patient: bool = True) -> Plan:
+def plan_task(loaded: LoadedTask, kin: Kinematics | None = None, collisions: bool = True) -> Plan:
     """Solve a validated task into a smooth, RCM-respecting 8-joint trajectory.
 
     kin: the kinematics of the task's robot, to reuse across plans of one robot (its reach figures are
     computed once per Kinematics); None loads the task's robot. collisions: False skips the collision
-    check (benchmarks only); instrument_in_patient: False for an air run (the instrument keeps out of the
-    real patient too).
+    check (benchmarks only).
     """
     task = loaded.task
     if kin is None:
@@ -290,7 +288,7 @@ def plan_task(loaded: LoadedTask, kin: Kinematics | None = None, collisions: boo
     _check_transfers(loaded, segs, t, q, tip_d, seg_of)
     _check_speed(segs, t, q, qd, seg_of, robot)
     t_sampled = time.perf_counter()
-    clearance = (_check_collisions(loaded, robot, segs, t, q, qd, qdd, seg_of, instrument_in_patient)
+    clearance = (_check_collisions(loaded, robot, segs, t, q, qd, qdd, seg_of)
                  if collisions else None)
     t_end = time.perf_counter()
     timings = {

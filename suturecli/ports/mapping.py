@@ -59,9 +59,16 @@ def _jobs(path: Path, loaded: LoadedTask, candidates: list[Candidate]) -> tuple[
     from ..batch.collect import job_text, robot_files
     from ..batch.records import Entry, Job
     from ..files.yaml_reader import parse_mapping, read_text
+    from ..spec.task import patient_box
     from ..spec.task_file import task_from_mapping
 
     data = parse_mapping(read_text(path, "task"), str(path), "task")
+    # The patient stays where it is while the port moves: its box is the task's own (by default around the
+    # body at the task's trocar), not one around each candidate.
+    box = patient_box(loaded.task)
+    env = {**(data.get("environment") or {}),
+           "patient": {"box": {"center_m": list(box.center_m), "size_m": list(box.size_m)}}}
+    data = {**data, "environment": env}
     robot = robot_files(loaded.task.robot, path.parent)
     jobs: dict[int, Any] = {}
     refused: dict[int, PortRow] = {}

@@ -59,6 +59,10 @@ def _rows(summary: dict[str, Any]) -> list[tuple[str, str, str, str, str]]:
         m = summary["joint_limit_margin_min_rad"]
         out.append((f"joint-limit margin (least: {summary.get('joint_limit_margin_joint', '?')})",
                     _fmt(math.degrees(m)), "0", "deg", _verdict(m >= 0.0)))
+    for key, label in (("clearance", "clearance to the scene"), ("self_clearance", "clearance to itself")):
+        if summary.get(f"{key}_min_m") is not None:
+            a, b = summary.get(f"{key}_pair") or ("?", "?")
+            out.append((f"{label} ({a} - {b})", _fmt(summary[f"{key}_min_m"], 1e3), "", "mm", ""))
     if "torque_saturation_fraction" in summary:
         worst = summary.get("torque_saturation_worst_joint")
         share = f", worst {worst} {summary.get('torque_saturation_worst_fraction', 0.0) * 100:.1f} %" if worst else ""

@@ -58,6 +58,8 @@ def evaluate_sim(plan: Plan, settings: SimSettings, result: SimResult, limits: d
     failures = check_acceptance(summary, limits) if summary else ["the run stopped before the motion began"]
     if result.diverged:
         failures.insert(0, result.diverged)
+    failures += [f"collision: {c['link']} touched {c['body']} at t = {c['first_time_s']:.3f} s "
+                 f"({c['depth_m'] * 1e3:.1f} mm deep)" for c in result.collisions]
     sim_time = len(log.t) / settings.rate_hz
     sat = log.saturated
     track = np.abs(log.q_d[moving] - log.q[moving]).max(axis=0) if moving.any() else np.full(8, np.nan)
@@ -86,6 +88,7 @@ def evaluate_sim(plan: Plan, settings: SimSettings, result: SimResult, limits: d
         "lead_in_s": settings.lead_in_s,
         "lead_in_tip_error_max_m": float(tip_err_l.max()) if len(tip_err_l) else 0.0,
         "lead_in_rcm_error_max_m": float(trace_l.rcm_error.max()) if len(tip_err_l) else 0.0,
+        "collisions": result.collisions,
         "completed": result.diverged is None,
         "diverged": result.diverged,
         "manipulability_min": result.p_min,

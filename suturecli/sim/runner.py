@@ -16,7 +16,7 @@ import gc
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -81,6 +81,7 @@ class SimResult:
     damped_steps: int = 0  # steps with sigma > 0 (eq. 23)
     snapshot: np.ndarray | None = None  # rendered RGB image
     gui: bool = False  # the PyBullet GUI was shown
+    collisions: list = field(default_factory=list)  # robot-scene contacts (sim/scene_contacts.py)
 
 
 def scene_markers(plan: Plan) -> SceneMarkers:
@@ -205,6 +206,10 @@ def run_sim(
         if snapshot_time_s is not None and len(finite):
             i = int(finite[min(np.searchsorted(log.t[finite], snapshot_time_s), len(finite) - 1)])
             result.snapshot = render_snapshot(plant, plan, log.q[i])
+        if len(finite):  # after the snapshot: the scene bodies join the world only now
+            from .scene_contacts import scene_contacts
+
+            result.collisions = scene_contacts(plant, kin, plan.loaded.task, log.t[finite], log.q[finite])
     finally:
         plant.close()
     return result

@@ -74,6 +74,9 @@ class Environment(_Section):
     patient: Patient | None = Field(default=None, description="default: a box around the body cylinder "
                                     f"(body.radius_m + {PATIENT_MARGIN_M:g} m) from the table to the wall")
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=100)
+    instrument_enters_patient: bool = Field(
+        default=True, description="the instrument enters the patient through the trocar (the body rule); false: it "
+                                  "keeps out of the patient by clearance_m too (what an air run plans)")
     clearance_m: Real = Field(default=0.02, ge=0.0, le=0.5,
                               description="every link at least this far from the table, the patient and the "
                                           "obstacles [m]")

@@ -8,7 +8,9 @@ flipped normal) is reported as itself, not as the chain of geometric contradicti
 2. how the set keys relate: the trocar on the tissue's side, the grasp on the needle;
 3. every throw: entry and exit on the surface, the chord against the needle (eq. 24-26 need 0 < p < 2r)
    and `acceptance.min_chord_m`, the grasp behind the bite;
-4. the body: the tissue and every throw below the wall, within `body.radius_m`.
+4. the body: the tissue and every throw below the wall, within `body.radius_m`;
+5. the environment: the table below the tissue, the throws inside the patient, no obstacle on the trocar
+   or a throw.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .task import Task, body_normal, surface_point, unit_normal
+from .environment import obstacle_name
+from .task import Task, body_normal, patient_box, surface_point, unit_normal
 
 SURFACE_TOLERANCE_M = 1e-6
 FAR_M = 10.0  # no point of a task is this far from the robot's base: such numbers are millimetres
@@ -165,7 +168,47 @@ def check_body(task: Task) -> list[str]:
     return out
 
 
-STAGES: tuple[Callable[[Task], list[str]], ...] = (check_units, check_relations, check_throws, check_body)
+def _in_box(center: tuple[float, float, float], size: tuple[float, float, float], x: np.ndarray) -> bool:
+    return bool(np.all(np.abs(x - np.asarray(center)) <= 0.5 * np.asarray(size)))
+
+
+def _in_cylinder(c: object, x: np.ndarray) -> bool:
+    u = np.asarray(c.axis, dtype=float)  # type: ignore[attr-defined]
+    u = u / np.linalg.norm(u)
+    rel = x - np.asarray(c.center_m)  # type: ignore[attr-defined]
+    along = float(rel @ u)
+    return abs(along) <= 0.5 * c.length_m and float(np.linalg.norm(rel - along * u)) <= c.radius_m  # type: ignore[attr-defined]
+
+
+def check_environment(task: Task) -> list[str]:
+    """Stage 5: the table below every throw, the throws inside the patient, no obstacle on the trocar or a throw."""
+    env = task.environment
+    out = []
+    points = [(f"stitches[{i}].{k}", np.asarray(getattr(st, k), dtype=float))
+              for i, st in enumerate(task.stitches) for k in ("entry", "exit")]
+    low = min(points, key=lambda kp: kp[1][2])
+    if env.table_z_m >= low[1][2]:
+        out.append(f"environment.table_z_m: {env.table_z_m:g} m is not below the tissue ({low[0]} at z = "
+                   f"{low[1][2]:g} m); the table top carries the patient")
+    if env.patient is not None:
+        box = patient_box(task)
+        for key, x in points:
+            if not _in_box(box.center_m, box.size_m, x):
+                out.append(f"environment.patient.box: does not contain {key} {_vec(x)} (center_m {_vec(box.center_m)}, "
+                           f"size_m {_vec(box.size_m)}); the tissue is inside the patient")
+                break
+    for i, ob in enumerate(env.obstacles):
+        for key, x in [("the trocar", np.asarray(task.trocar, dtype=float)), *points]:
+            inside = _in_box(ob.box.center_m, ob.box.size_m, x) if ob.box is not None else _in_cylinder(ob.cylinder, x)
+            if inside:
+                out.append(f"environment.obstacles[{i}] ({obstacle_name(ob, i)}): contains {key} {_vec(x)}; "
+                           f"nothing can reach it there")
+                break
+    return out
+
+
+STAGES: tuple[Callable[[Task], list[str]], ...] = (check_units, check_relations, check_throws, check_body,
+                                                    check_environment)
 
 
 def task_problems(task: Task) -> list[str]:

@@ -28,6 +28,7 @@ def plan_summary(plan: Any, kin: Any) -> Any:
     exactly when `summary["ok"]`.
     """
     from ..analysis.evaluation import check_acceptance, evaluate_motion
+    from ..planning.collision import clearance_summary
 
     evaluation = evaluate_motion(plan, kin, plan.t, plan.q, plan.tip_d)
     limits = plan_limits(plan.loaded)
@@ -36,6 +37,7 @@ def plan_summary(plan: Any, kin: Any) -> Any:
         "task": plan.loaded.name,
         "command": "plan",
         **evaluation.summary,
+        **clearance_summary(plan.clearance, plan.t),
         "ok": not failures,
         "failures": failures,
         "limits": limits,

@@ -103,8 +103,10 @@ def write_refused(folder: Path, loaded: Any, exc: Any, recover: bool) -> None:
 
 def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
                 out: Path | None, recover: bool, confirm: Callable[[str], bool],
-                say: Callable[[str], None]) -> dict[str, Any] | None:
+                say: Callable[[str], None], air: tuple[float, float] | None = None) -> dict[str, Any] | None:
     """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json and the figures.
+
+    air: (offset_m, speed_scale) for an air run (planning/air_run.py), into the folder `air-run/`.
 
     Returns the summary (`ok` false: completed outside the acceptance limits), or None when `recover` finds
     nothing to recover; raises InfeasibleError (nothing moved), TaskError or HardwareError (a safety stop,
@@ -119,17 +121,23 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     from ..spec.task_file import load_task
 
     loaded = load_task(task_path)
+    kind = "run" if air is None else "air-run"
     try:
-        plan = plan_task(loaded)
+        if air is None:
+            plan = plan_task(loaded)
+        else:
+            from ..planning.air_run import plan_air_run
+
+            plan = plan_air_run(loaded, *air)
         program = build_program(plan)  # TM and servo limits: refused before any connection
     except InfeasibleError as exc:
-        write_refused(output_dir(out, loaded.name, "run"), loaded, exc, recover)
+        write_refused(output_dir(out, loaded.name, kind), loaded, exc, recover)
         raise
     tm = plan.robot.config.tm
     ep = Endpoints(robot, tm_port or tm.listen_port, modbus_port or tm.modbus_port,
                    servo or f"{robot}:{plan.robot.config.servo.port}")
     check_servo_spec(ep.servo)
-    folder = output_dir(out, loaded.name, "run")
+    folder = output_dir(out, loaded.name, kind)
     if recover:
         recovered = recovery_from_pose(plan, ep)
         if recovered is None:
@@ -153,6 +161,8 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     finally:
         signal.signal(signal.SIGTERM, previous)
     summary = run_summary(plan, outcome, ep)
+    if air is not None:
+        summary["air_run"] = {"offset_m": air[0], "speed_scale": air[1]}
     write_summary(folder / "summary.json", with_earlier_run(folder / "summary.json", summary) if recover else summary)
     if len(outcome.path_t) >= 2 and not recover:
         from ..figures.run_figures import run_figures
