@@ -256,4 +256,4 @@ def test_sim_contacts_empty_on_the_task_and_found_with_an_obstacle_in_the_way(ro
     plan.loaded = _loaded({**data, "name": "short"})
     hit = run_sim(plan, settings)
     assert any(c["link"] == "link_4" and c["body"] == "lamp" and c["depth_m"] > 0.0 for c in hit.collisions)
-    assert {c["link"] for c in hit.collisions if c["body"] == "lamp"} == {"link_4"}
+    assert {c["body"] for c in hit.collisions} == {"lamp"}  # the lamp only (link_5 may pass through it too)

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import INFEASIBLE_CATEGORIES, InfeasibleError
 from ..spec.task import LoadedTask, unit_normal
+from .environment import draw_environment
 from .kit import new_figure, save
 
 TISSUE = "#e8a0a0"
@@ -86,6 +87,7 @@ def _scene(ax: Any, loaded: LoadedTask, exc: InfeasibleError, chain: tuple[np.nd
         pts.append(np.asarray(exc.where.point_m))
     P = np.array(pts)
     mid, half = 0.5 * (P.min(axis=0) + P.max(axis=0)), 0.55 * float(np.ptp(P, axis=0).max()) + 0.05
+    draw_environment(ax, task, mid, half)  # a collision's place is drawn against the table, patient, obstacles
     c = np.asarray(task.stitches[0].entry)
     a = np.cross(unit_normal(task), [1.0, 0.0, 0.0]) if abs(unit_normal(task)[0]) < 0.9 else np.cross(
         unit_normal(task), [0.0, 1.0, 0.0])

@@ -1,5 +1,6 @@
-"""scene.png: the set-up in 3-D (dock to dock), the needle at work, and each throw's cross-section in its
-stitch plane (ideal arc against the tip path, the surface, the bite depth)."""
+"""scene.png: the set-up in 3-D (dock to dock, with the table, the patient, the obstacles and the closest
+approach), the needle at work, and each throw's cross-section in its stitch plane (ideal arc against the tip
+path, the surface, the bite depth)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from ..analysis.metrics import ToolTrace
 from ..planning.planner import Plan
 from ..planning.segment import INSERT, RETRACT, SUTURE, TRANSFER
 from ..spec.task import surface_point, unit_normal
+from .environment import draw_closest, draw_environment
 from .kit import new_figure, save
 
 MAX_SECTIONS = 6  # cross-sections drawn (the first ones; the rest are named in the caption)
@@ -80,12 +82,15 @@ def _overview(ax: Any, plan: Plan, trace: ToolTrace) -> None:
             label="insertion line")
     ax.plot(*trace.tip.T, color="tab:blue", lw=1.0, label="needle tip")
     ax.scatter(*plan.trocar, color="tab:red", s=40, depthshade=False, label="trocar")
+    draw_environment(ax, plan.loaded.task, mid, size)
+    if plan.clearance is not None:
+        draw_closest(ax, plan.clearance.scene)
     ax.set_xlim(mid[0] - size, mid[0] + size)
     ax.set_ylim(mid[1] - size, mid[1] + size)
     ax.set_zlim(mid[2] - size, mid[2] + size)
     ax.legend(loc="upper left", fontsize=8, frameon=False)
-    ax.set_title("dock -> insert (green) -> suture (grey) -> retract (purple);\nbody wall around the trocar (red)",
-                 fontsize=9)
+    ax.set_title("dock -> insert (green) -> suture (grey) -> retract (purple);\nbody wall around the trocar (red), "
+                 "the patient, the obstacles and the closest approach", fontsize=9)
 
 
 def _at_work(ax: Any, plan: Plan, trace: ToolTrace) -> None:

@@ -83,17 +83,20 @@ def deepest_instrument_m(plan: Any) -> float:
 
 
 def plan_air_run(loaded: LoadedTask, offset_m: float, speed_scale: float) -> Any:
-    """The air run's plan; TaskError (exit 2) when the offset would leave the instrument in the real body.
+    """The air run's plan; TaskError (exit 2) when the offset would leave the instrument in the real patient.
 
-    The task is planned as it is first, to know how deep it goes; InfeasibleError when either plan fails."""
-    from .planner import plan_task
+    How deep the instrument goes below the moved wall is how deep the real task would take it below the real
+    one (the same set-up, moved), so it is measured on the air plan before its collision check (which bars
+    the instrument from the real patient by the clearance); InfeasibleError when it cannot be planned."""
+    from .planner import plan_collisions, plan_task
 
-    check_air_options(offset_m, speed_scale)
-    depth = deepest_instrument_m(plan_task(loaded))
+    plan = plan_task(air_task(loaded, offset_m, speed_scale), collisions=False)
+    depth = deepest_instrument_m(plan)
     need = required_offset_m(loaded, depth)
     if offset_m < need:
         raise TaskError(f"--air-offset: {offset_m:g} m is too little: the task takes the instrument "
                         f"{depth * 1e3:.0f} mm below the body wall, so the rehearsal needs that plus "
                         f"environment.clearance_m to stay out of the patient; use at least --air-offset "
                         f"{math.ceil(need * 100) / 100:g}")
-    return plan_task(air_task(loaded, offset_m, speed_scale))
+    plan.clearance = plan_collisions(plan)
+    return plan

@@ -31,6 +31,7 @@ class Closest(NamedTuple):
     pair: tuple[str, str]
     index: int  # sample
     point_m: tuple[float, float, float]  # the nearest point on the first body
+    other_m: tuple[float, float, float]  # and on the second
 
 
 class Sweep(NamedTuple):
@@ -77,7 +78,8 @@ def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> 
             best = (d, int(i))
     model.pair_distance(q[best[1]], k)
     p = model.pairs[k]
-    return Closest(best[0], (p.a, p.b), best[1], tuple(float(v) for v in model.nearest_points(k)[0]))
+    a, b = model.nearest_points(k)
+    return Closest(best[0], (p.a, p.b), best[1], tuple(float(v) for v in a), tuple(float(v) for v in b))
 
 
 def _refine(model: CollisionModel, q: np.ndarray, lo: int, hi: int, start: int, k: int) -> Closest:

@@ -240,6 +240,12 @@ def _check_collisions(loaded: LoadedTask, robot: Robot, segs: list[Segment], t: 
     return result
 
 
+def plan_collisions(plan: Plan) -> Sweep:
+    """The collision check of a plan made with `collisions=False` (raises InfeasibleError `collision`)."""
+    return _check_collisions(plan.loaded, plan.robot, plan.segments, plan.t, plan.q, plan.qd, plan.qdd,
+                             plan.segment_of)
+
+
 def plan_task(loaded: LoadedTask, kin: Kinematics | None = None, collisions: bool = True) -> Plan:
     """Solve a validated task into a smooth, RCM-respecting 8-joint trajectory.
 
