@@ -81,9 +81,15 @@ def test_air_run_completes_above_the_patient_at_half_speed(robot, low_task_path,
 
 @pytest.mark.realtime
 def test_air_run_stops_on_a_dropped_link_as_a_real_run(robot, low_task_path, tmp_path):
-    """A link drop in the air run: the supervisor stops it (exit 3), the summary keeps the air run and the cause."""
+    """A link drop mid-throw in the air run: the supervisor stops it (exit 3), the summary keeps the air run and
+    the cause, and the arm stayed out of the real body."""
+    from suturecli.planning.air_run import plan_air_run
+
+    air = plan_air_run(load_task(low_task_path), float(OFFSET), 0.5)
+    mid_throw = float(air.t[np.flatnonzero(air.phase == SUTURE)[0]]) + 4.0
     rec = tmp_path / "rec.csv"
-    with fast_emulator(robot, record=rec, faults=["drop@20"]) as emu:
+    with fast_emulator(robot, record=rec, faults=[f"drop@{mid_throw}"]) as emu:
+        emu.set_joints_rad(air.q[0])  # docked: the first motion is the plan's, so the fault is timed on it
         result = _cli(emu, tmp_path / "out", low_task_path, "--air-offset", OFFSET)
     assert result.returncode == 3, result.stdout + result.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
