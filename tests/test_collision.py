@@ -257,3 +257,30 @@ def test_sim_contacts_empty_on_the_task_and_found_with_an_obstacle_in_the_way(ro
     hit = run_sim(plan, settings)
     assert any(c["link"] == "link_4" and c["body"] == "lamp" and c["depth_m"] > 0.0 for c in hit.collisions)
     assert {c["body"] for c in hit.collisions} == {"lamp"}  # the lamp only (link_5 may pass through it too)
+
+
+def test_the_approach_avoids_or_refuses_an_obstacle_on_the_direct_route(robot):
+    """An obstacle where link_4 passes halfway along the direct PTP move from an upright arm to the dock pose:
+    `suture run` takes another route that is clear of it, or refuses before motion with `collision`."""
+    from suturecli.model.kinematics import Kinematics
+    from suturecli.planning.approach import ptp_path, route_collision, safe_route
+
+    loaded = load_task(bundled_task_path("single-stitch"))
+    plan = plan_task(loaded)
+    q_now = np.zeros(8)  # upright
+    direct = ptp_path(q_now, plan.q[0])
+    plan.q = direct  # _link_position reads plan.q: the middle of the direct move
+    centre = _link_position(plan, "link_4", len(direct) // 2)
+    data = _data()
+    data["environment"] = {"obstacles": [{"name": "lamp", "box": {"center_m": centre.tolist(),
+                                                                   "size_m": [0.05, 0.05, 0.05]}}]}
+    blocked = _loaded(data)
+    kin = Kinematics(robot)
+    model = CollisionModel(robot, blocked.task)
+    try:
+        route = safe_route(kin, blocked, q_now, direct[-1])
+    except InfeasibleError as exc:
+        assert exc.category == "collision" and "lamp" in exc.message and exc.where.segment == "approach"
+        return
+    assert route.description != "direct"
+    assert route_collision(model, route) is None

@@ -1,1 +1,2 @@
-"""The robot model: robot files (YAML + URDF) loaded into Pinocchio, its kinematics and point Jacobians."""
+"""The robot model: robot files (YAML + URDF) loaded into Pinocchio, its kinematics and point Jacobians, and
+its collision model with a task's scene (`collision`)."""

@@ -5,9 +5,9 @@ samples it bounds how much each distance can have shrunk since a checked sample:
 
     S_ik = sum_j R_kj Q_ij,  Q_ij = sum_{l<i} dt_l max(a_lj, a_(l+1)j),  a_lj = |qd_lj| + |qdd_lj| dt_l / 2  (C2)
 
-A pair at distance d_k (sample i) that must keep c_k is safe at every later sample, and between them,
-while S_jk - S_ik < d_k - c_k (C3). Only the sample where the first pair's margin is used up is checked
-next: densely near contact, rarely far from it, and never a collision missed between checks. The
+A pair at distance d_k (sample i) that must keep c_k is safe at every later sample j while
+S_jk - S_ik < d_k - c_k (C3). Only the sample where the first pair's margin may be used up is checked
+next: densely near contact, rarely far from it, and no sample's collision missed between checks. The
 smallest distance is refined, for the pair that has it, around the closest checked sample (coarse passes over the samples between
 its neighbours, narrowing to every sample near the best).
 """
