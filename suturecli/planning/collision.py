@@ -55,18 +55,25 @@ def joint_travel(t: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.nd
 
 
 def pair_groups(model: CollisionModel) -> tuple[np.ndarray, np.ndarray]:
-    """(group of each pair, (groups, nv) levers): the scene pairs, and the self pairs by the first joint that
-    changes their distance; each group's levers are the largest of its pairs' (which only enlarges S)."""
-    first = np.argmax(model.levers > 0.0, axis=1)
-    key = np.where(model.is_self, first + 1, 0)
-    groups, index = np.unique(key, return_inverse=True)
-    R = np.array([model.levers[index == g].max(axis=0) for g in range(len(groups))])
-    return index, R
+    """(group of each pair, (groups, nv) levers): pairs with the same levers share one bound S."""
+    rows, index = np.unique(np.round(model.levers, 9), axis=0, return_inverse=True)
+    return index.ravel(), rows
 
 
-def _next_check(S: np.ndarray, i: int, group_margin: np.ndarray) -> int:
-    """The first sample after i where some group of pairs may have used up its margin (eq. C3)."""
-    return int(min(np.searchsorted(S[:, g], S[i, g] + m, side="left") for g, m in enumerate(group_margin)))
+class _Bounds:
+    """S of eq. C2 per group, laid end to end in one increasing array, so that the next sample of every
+    group (eq. C3) is one search."""
+
+    def __init__(self, S: np.ndarray) -> None:
+        self.n = len(S)
+        self.base = np.concatenate([[0.0], np.cumsum(S[-1] + 1.0)[:-1]])  # each column above the one before
+        self.flat = (S + self.base).T.ravel()
+        self.S = S
+
+    def next_check(self, i: int, group_margin: np.ndarray) -> int:
+        """The first sample after i where some group of pairs may have used up its margin; n if none."""
+        pos = np.searchsorted(self.flat, self.S[i] + self.base + group_margin, side="left")
+        return int((pos - np.arange(len(group_margin)) * self.n).min())
 
 
 def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> Closest:
@@ -100,7 +107,7 @@ def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
           stop_at_violation: bool = True) -> Sweep:
     """Check a motion (t (N,), q, qd, qdd (N, 8)) by conservative advancement (eq. C2-C3)."""
     group, R = pair_groups(model)
-    S = joint_travel(t, qd, qdd) @ R.T  # (N, groups) eq. C2
+    bounds = _Bounds(joint_travel(t, qd, qdd) @ R.T)  # (N, groups) eq. C2
     n = len(t)
     checked: list[int] = []
     best = {True: (np.inf, -1, -1), False: (np.inf, -1, -1)}  # self?: (distance, position in `checked`, pair)
@@ -122,7 +129,7 @@ def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
             continue
         group_margin = np.full(len(R), np.inf)
         np.minimum.at(group_margin, group, margin)
-        i = max(_next_check(S, i, group_margin), i + 1)
+        i = max(bounds.next_check(i, group_margin), i + 1)
     out = {}
     for kind in (True, False):
         _, pos, k = best[kind]
