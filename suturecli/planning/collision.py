@@ -64,16 +64,18 @@ class _Bounds:
     """S of eq. C2 per group, laid end to end in one increasing array, so that the next sample of every
     group (eq. C3) is one search."""
 
-    def __init__(self, S: np.ndarray) -> None:
-        self.n = len(S)
-        self.base = np.concatenate([[0.0], np.cumsum(S[-1] + 1.0)[:-1]])  # each column above the one before
-        self.flat = (S + self.base).T.ravel()
-        self.S = S
+    def __init__(self, Q: np.ndarray, R: np.ndarray) -> None:
+        S_T = R @ Q.T  # (groups, N): each group's S of eq. C2, row by row
+        self.n = S_T.shape[1]
+        self.base = np.concatenate([[0.0], np.cumsum(S_T[:, -1] + 1.0)[:-1]])  # each row above the one before
+        S_T += self.base[:, None]
+        self.flat = S_T.ravel()
+        self.offsets = np.arange(len(R)) * self.n
 
     def next_check(self, i: int, group_margin: np.ndarray) -> int:
         """The first sample after i where some group of pairs may have used up its margin; n if none."""
-        pos = np.searchsorted(self.flat, self.S[i] + self.base + group_margin, side="left")
-        return int((pos - np.arange(len(group_margin)) * self.n).min())
+        pos = np.searchsorted(self.flat, self.flat[self.offsets + i] + group_margin, side="left")
+        return int((pos - self.offsets).min())
 
 
 def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> Closest:
@@ -107,7 +109,10 @@ def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
           stop_at_violation: bool = True) -> Sweep:
     """Check a motion (t (N,), q, qd, qdd (N, 8)) by conservative advancement (eq. C2-C3)."""
     group, R = pair_groups(model)
-    bounds = _Bounds(joint_travel(t, qd, qdd) @ R.T)  # (N, groups) eq. C2
+    bounds = _Bounds(joint_travel(t, qd, qdd), R)
+    order = np.argsort(group, kind="stable")  # pairs by group, for each group's smallest margin
+    starts = np.flatnonzero(np.r_[True, np.diff(group[order]) != 0])
+    kinds = {kind: np.flatnonzero(model.is_self == kind) for kind in (True, False)}
     n = len(t)
     checked: list[int] = []
     best = {True: (np.inf, -1, -1), False: (np.inf, -1, -1)}  # self?: (distance, position in `checked`, pair)
@@ -116,10 +121,11 @@ def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
     while i < n:
         d = model.distances(q[i])
         checked.append(i)
-        for kind in (True, False):
-            k = int(np.argmin(np.where(model.is_self == kind, d, np.inf)))
-            if model.is_self[k] == kind and d[k] < best[kind][0]:
-                best[kind] = (float(d[k]), len(checked) - 1, k)
+        for kind, idx in kinds.items():
+            if len(idx):
+                k = int(idx[np.argmin(d[idx])])
+                if d[k] < best[kind][0]:
+                    best[kind] = (float(d[k]), len(checked) - 1, k)
         margin = d - model.required
         if (margin <= 0.0).any():
             violation = violation or (i, int(np.argmin(margin)))
@@ -127,9 +133,7 @@ def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, q
                 break
             i += 1
             continue
-        group_margin = np.full(len(R), np.inf)
-        np.minimum.at(group_margin, group, margin)
-        i = max(bounds.next_check(i, group_margin), i + 1)
+        i = max(bounds.next_check(i, np.minimum.reduceat(margin[order], starts)), i + 1)
     out = {}
     for kind in (True, False):
         _, pos, k = best[kind]
