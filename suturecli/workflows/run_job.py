@@ -133,6 +133,12 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     except InfeasibleError as exc:
         write_refused(output_dir(out, loaded.name, kind), loaded, exc, recover)
         raise
+    if air is not None:  # the confirmation says so before anything moves
+        ask = confirm
+
+        def confirm(text: str) -> bool:
+            return ask(f"AIR RUN: the sequence {air[0]:g} m out along the body's normal at {air[1]:g} x speed, "
+                       f"the instrument kept out of the patient\n{text}")
     tm = plan.robot.config.tm
     ep = Endpoints(robot, tm_port or tm.listen_port, modbus_port or tm.modbus_port,
                    servo or f"{robot}:{plan.robot.config.servo.port}")
