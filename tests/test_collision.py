@@ -152,9 +152,9 @@ def test_an_obstacle_in_the_arms_path_is_refused_with_the_right_pair(link):
     row = len(plan.t) // 2
     centre = _link_position(plan, link, row)
     side = 2e-4
-    first_row, first_link = _first_link_containing(plan, centre, range(0, row + 1))
+    first_row, first_link = _first_link_containing(plan, centre, range(row + 1))
     # the cube touches a shape no earlier than the shape comes within the cube's half-diagonal of its centre
-    early_row, early_link = _first_link_containing(plan, centre, range(0, row + 1), grow=side * np.sqrt(3) / 2)
+    early_row, early_link = _first_link_containing(plan, centre, range(row + 1), grow=side * np.sqrt(3) / 2)
     data = _data()
     data["environment"] = {"clearance_m": 0.0, "obstacles": [
         {"name": "lamp", "box": {"center_m": centre.tolist(), "size_m": [side, side, side]}}]}

@@ -18,9 +18,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InfeasibleError, Where
+from ..model.collision import CollisionModel
 from ..model.kinematics import ARM_DOF, Kinematics, needle_points_in_jaw, pose_rcm_error
 from ..spec.task import LoadedTask
-from ..model.collision import CollisionModel
 from .body import NEEDLE_SAMPLES, Body, BodyMonitor, body_of, instrument_in_body, lowest_wall_height
 from .collision import collision_error, ptp_sweep
 from .line import line_through, solve_on_line

@@ -14,10 +14,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InfeasibleError, Where
+from ..model.collision import CollisionModel
 from ..model.kinematics import Kinematics, needle_tip_offset
 from ..model.robot import JOINT_NAMES, Robot, load_robot
 from ..spec.task import LoadedTask, surface_point, unit_normal
-from ..model.collision import CollisionModel
 from .arc import Arc, arc_theta, jaw_frames, plan_arc
 from .collision import Sweep, collision_error, sweep
 from .docking import insertion, retraction
