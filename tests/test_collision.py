@@ -190,7 +190,7 @@ def test_the_patient_defaults_to_a_box_around_the_body():
     task = load_task(bundled_task_path("single-stitch")).task
     box = patient_box(task)
     assert box.center_m[:2] == pytest.approx(task.trocar[:2])
-    assert box.size_m[0] == pytest.approx(2 * (task.body.radius_m + 0.05))
+    assert box.size_m[0] == pytest.approx(2 * (task.body.radius_m + 0.03))
     assert box.center_m[2] + box.size_m[2] / 2 == pytest.approx(task.trocar[2])  # the wall
     assert box.center_m[2] - box.size_m[2] / 2 == pytest.approx(task.environment.table_z_m)
 

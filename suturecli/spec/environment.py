@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .validation import Real, Vec3
 
-PATIENT_MARGIN_M = 0.05  # the default patient box: the body cylinder and this much around it
+PATIENT_MARGIN_M = 0.03  # the default patient box: the body cylinder and this much around it
 
 
 class _Section(BaseModel):
