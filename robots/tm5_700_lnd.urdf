@@ -6,6 +6,8 @@
   Joints q1..q8: joint_1..joint_6 (TM5-700), wrist_pitch, wrist_yaw.
   Frames: flange (TM tool flange), instrument_base (P, start of the shaft on the flange axis),
   shaft_end (P_tool, wrist-pitch axis), jaw_tip.
+  Collision shapes: the arm's are the bounding boxes (base: cylinder) of Techman's own collision meshes in each
+  link frame, the instrument's its adapter box, 8 mm shaft and wrist; pairs allowed to touch: <disable_collisions> at the end.
 -->
 <robot name="tm5_700_lnd">
   <material name="tm_white"><color rgba="0.92 0.92 0.92 1"/></material>
@@ -25,6 +27,10 @@
       <geometry><cylinder radius="0.075" length="0.1452"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0335" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.089" length="0.067"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_1" type="revolute">
@@ -45,6 +51,10 @@
       <geometry><cylinder radius="0.065" length="0.16"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0 -0.0055 0.004" rpy="0 0 0"/>
+      <geometry><box size="0.130 0.141 0.152"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_2" type="revolute">
@@ -65,6 +75,18 @@
       <geometry><box size="0.40 0.09 0.09"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0.005 0 -0.1456" rpy="0 0 0"/>
+      <geometry><box size="0.131 0.123 0.163"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.165 0 -0.146" rpy="0 0 0"/>
+      <geometry><box size="0.190 0.120 0.119"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.3255 0 -0.1446" rpy="0 0 0"/>
+      <geometry><box size="0.131 0.122 0.161"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_3" type="revolute">
@@ -85,6 +107,18 @@
       <geometry><box size="0.36 0.07 0.07"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0.0055 0.002 -0.02" rpy="0 0 0"/>
+      <geometry><box size="0.129 0.122 0.094"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.175 0.0005 -0.016" rpy="0 0 0"/>
+      <geometry><box size="0.210 0.090 0.118"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.3185 0.0002 -0.0157" rpy="0 0 0"/>
+      <geometry><box size="0.077 0.091 0.119"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_4" type="revolute">
@@ -105,6 +139,10 @@
       <geometry><cylinder radius="0.05" length="0.12"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.003 0.002" rpy="0 0 0"/>
+      <geometry><box size="0.098 0.114 0.102"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_5" type="revolute">
@@ -125,6 +163,10 @@
       <geometry><cylinder radius="0.05" length="0.10"/></geometry>
       <material name="tm_white"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.0005 -0.0025" rpy="0 0 0"/>
+      <geometry><box size="0.092 0.119 0.095"/></geometry>
+    </collision>
   </link>
 
   <joint name="joint_6" type="revolute">
@@ -145,6 +187,10 @@
       <geometry><cylinder radius="0.045" length="0.04"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.0305 -0.006" rpy="0 0 0"/>
+      <geometry><box size="0.088 0.149 0.118"/></geometry>
+    </collision>
   </link>
 
   <!-- ============ Instrument adapter, EndoWrist housing and disc servos (assumed, see README) ============ -->
@@ -165,6 +211,10 @@
       <geometry><box size="0.08 0.11 0.12"/></geometry>
       <material name="adapter_blue"/>
     </visual>
+    <collision>
+      <origin xyz="0 0.015 0.06" rpy="0 0 0"/>
+      <geometry><box size="0.08 0.11 0.12"/></geometry>
+    </collision>
   </link>
 
   <joint name="adapter_joint" type="fixed">
@@ -184,6 +234,10 @@
       <geometry><cylinder radius="0.004" length="0.4162"/></geometry>
       <material name="steel"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.2081" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.004" length="0.4162"/></geometry>
+    </collision>
   </link>
 
   <joint name="shaft_joint" type="fixed">
@@ -220,6 +274,10 @@
       <geometry><cylinder radius="0.004" length="0.009"/></geometry>
       <material name="tm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0045" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.004" length="0.009"/></geometry>
+    </collision>
   </link>
 
   <joint name="wrist_yaw" type="revolute">
@@ -240,6 +298,10 @@
       <geometry><box size="0.0015 0.004 0.0102"/></geometry>
       <material name="steel"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.0051" rpy="0 0 0"/>
+      <geometry><box size="0.0015 0.004 0.0102"/></geometry>
+    </collision>
   </link>
 
   <joint name="jaw_tip_joint" type="fixed">
@@ -254,4 +316,28 @@
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>
     </inertial>
   </link>
+
+  <!-- ===================== Pairs of links allowed to touch ===================== -->
+  <!-- Never checked for self-collision (MoveIt's SRDF <disable_collisions>, kept in this one file so every
+       copy of the robot carries it; URDF readers skip the element). Every other pair of links, and every
+       link against the table, the patient and the obstacles of a task, is checked (robots/README.md). -->
+  <!-- TM5-700 arm: Techman's own list (tmr_ros2 tm_moveit_config_tm5-700/config/tm5-700.srdf) -->
+  <disable_collisions link1="link_0" link2="link_1" reason="Adjacent"/>
+  <disable_collisions link1="link_0" link2="link_2" reason="Never"/>
+  <disable_collisions link1="link_1" link2="link_2" reason="Adjacent"/>
+  <disable_collisions link1="link_2" link2="link_3" reason="Adjacent"/>
+  <disable_collisions link1="link_3" link2="link_4" reason="Adjacent"/>
+  <disable_collisions link1="link_4" link2="link_5" reason="Adjacent"/>
+  <disable_collisions link1="link_5" link2="link_6" reason="Adjacent"/>
+  <!-- Wrist modules two apart: the bounding boxes of their housings (the URDF's collision shapes) stay within
+       10 mm (link_3, link_5) and 8 mm (link_4, link_6) of each other at every pose (3000 random poses within
+       the limits; robots/README.md), so a check would always fire; Techman's meshes of them never meet -->
+  <disable_collisions link1="link_3" link2="link_5" reason="Never"/>
+  <disable_collisions link1="link_4" link2="link_6" reason="Never"/>
+  <!-- adapter and instrument: each joined to the next; the wrist's own travel keeps the jaw off the shaft -->
+  <disable_collisions link1="link_6" link2="flange" reason="Adjacent"/>
+  <disable_collisions link1="flange" link2="instrument_base" reason="Adjacent"/>
+  <disable_collisions link1="instrument_base" link2="wrist_pitch_link" reason="Adjacent"/>
+  <disable_collisions link1="wrist_pitch_link" link2="jaw_link" reason="Adjacent"/>
+  <disable_collisions link1="instrument_base" link2="jaw_link" reason="Never"/>
 </robot>

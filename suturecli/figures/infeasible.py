@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import INFEASIBLE_CATEGORIES, InfeasibleError
 from ..model.geometry import plane_basis
 from ..spec.task import LoadedTask, unit_normal
+from .environment import draw_environment
 from .kit import new_figure, save
 
 TISSUE = "#e8a0a0"
@@ -87,6 +88,7 @@ def _scene(ax: Any, loaded: LoadedTask, exc: InfeasibleError, chain: tuple[np.nd
         pts.append(np.asarray(exc.where.point_m))
     P = np.array(pts)
     mid, half = 0.5 * (P.min(axis=0) + P.max(axis=0)), 0.55 * float(np.ptp(P, axis=0).max()) + 0.05
+    draw_environment(ax, task, mid, half)  # a collision's place is drawn against the table, patient, obstacles
     c = np.asarray(task.stitches[0].entry)
     a, b = plane_basis(unit_normal(task))
     s = np.linspace(-0.08, 0.08, 2)

@@ -139,8 +139,10 @@ def write_refused(folder: Path, loaded: Any, exc: Any, recover: bool, prov: dict
 
 def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
                 out: Path | None, recover: bool, confirm: Callable[[str], bool],
-                say: Callable[[str], None]) -> dict[str, Any] | None:
+                say: Callable[[str], None], air: tuple[float, float] | None = None) -> dict[str, Any] | None:
     """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json and the figures.
+
+    air: (offset_m, speed_scale) for an air run (planning/air_run.py), into the folder `air-run/`.
 
     Returns the summary (`ok` false: completed outside the acceptance limits), or None when `recover` finds
     nothing to recover (nothing moved, no file changed); raises InfeasibleError (nothing moved), TaskError
@@ -150,14 +152,14 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
     from ..errors import HardwareError, OutputError
 
     try:
-        return _execute_run(task_path, robot, tm_port, modbus_port, servo, out, recover, confirm, say)
+        return _execute_run(task_path, robot, tm_port, modbus_port, servo, out, recover, confirm, say, air)
     except OutputError as exc:
         raise HardwareError(str(exc)) from None
 
 
 def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
                  out: Path | None, recover: bool, confirm: Callable[[str], bool],
-                 say: Callable[[str], None]) -> dict[str, Any] | None:
+                 say: Callable[[str], None], air: tuple[float, float] | None = None) -> dict[str, Any] | None:
     from ..errors import HardwareError, InfeasibleError, LogWriteError, OutputError, TaskError
     from ..files.writers import RowWriter, write_summary
     from ..hardware.commissioning import commissioned_settings, not_commissioned_note
@@ -172,14 +174,26 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
 
     started = utc_now()
     loaded = load_task(task_path)
-    folder = run_folder(out, loaded.name, recover)
+    kind = "run" if air is None else "air-run"
+    folder = run_folder(out, loaded.name, recover, kind)
     try:
-        plan = plan_checked(loaded)
+        if air is None:
+            plan = plan_checked(loaded)
+        else:
+            from ..planning.air_run import plan_air_run
+
+            plan = plan_air_run(loaded, *air)
         program = build_program(plan)  # TM and servo limits: refused before any connection
     except InfeasibleError as exc:
         write_refused(folder, loaded, exc, recover, provenance_fields(task_path, loaded_robot(loaded), started))
         raise
     prov = provenance_fields(task_path, plan.robot, started)
+    if air is not None:  # the confirmation says so before anything moves
+        ask = confirm
+
+        def confirm(text: str) -> bool:
+            return ask(f"AIR RUN: the sequence {air[0]:g} m out along the body's normal at {air[1]:g} x speed, "
+                       f"the instrument kept out of the patient\n{text}")
     tm = plan.robot.config.tm
     ep = Endpoints(robot, tm_port or tm.listen_port, modbus_port or tm.modbus_port,
                    servo or f"{robot}:{plan.robot.config.servo.port}")
@@ -227,6 +241,8 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
         stop = f"{head} at t = {outcome.stop_t_s:.3f} s (plan t = {outcome.stop_plan_t_s:.3f} s): " \
                f"{outcome.breach.detail}"
     summary = {**run_summary(plan, outcome, ep), **prov}
+    if air is not None:
+        summary["air_run"] = {"offset_m": air[0], "speed_scale": air[1]}
     try:
         if recover:
             summary["recover_start_t_s"] = log.first_t_s

@@ -37,11 +37,12 @@ def _has_record(folder: Path) -> bool:
     return (folder / "run.csv").is_file() or (folder / "summary.json").is_file()
 
 
-def run_folder(out: Path | None, task_name: str, recover: bool) -> Path:
-    """Where this run writes (not created here: a recovery with nothing to recover changes no file)."""
+def run_folder(out: Path | None, task_name: str, recover: bool, kind: str = "run") -> Path:
+    """Where this run writes (not created here: a recovery with nothing to recover changes no file); kind "run"
+    or "air-run" (`suture run --air-offset`)."""
     if out is not None:
         return out
-    base = OUT_ROOT / task_name / "run"
+    base = OUT_ROOT / task_name / kind
     existing = _numbered(base)
     if recover:
         return existing[-1] if existing else base
