@@ -15,6 +15,7 @@ from .commands import ports as ports_cmd
 from .commands import run as run_cmd
 from .commands import sim as sim_cmd
 from .commands import task_tools
+from .commands import view as view_cmd
 from .commands.common import SutureCommand, SutureGroup
 
 app = typer.Typer(
@@ -46,7 +47,7 @@ def main(
 for name, func in (("plan", plan_cmd.plan), ("sim", sim_cmd.sim), ("run", run_cmd.run), ("check", task_tools.check),
                    ("tasks", task_tools.tasks), ("init", task_tools.init), ("schema", task_tools.schema),
                    ("emulate", emulate_cmd.emulate), ("batch", batch_cmd.batch),
-                   ("ports", ports_cmd.ports)):
+                   ("ports", ports_cmd.ports), ("view", view_cmd.view)):
     app.command(name, cls=SutureCommand)(func)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 

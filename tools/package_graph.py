@@ -26,7 +26,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("analysis",),
     ("sim", "hardware"),
     ("emulator", "calibration"),
-    ("figures",),
+    ("figures", "replay"),
     ("reports",),
     ("workflows",),
     ("batch",),

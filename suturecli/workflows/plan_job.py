@@ -1,4 +1,5 @@
-"""Plan a task file into its folder: plan.csv, summary.json (acceptance against the task's limits), figures."""
+"""Plan a task file into its folder: plan.csv, summary.json (acceptance against the task's limits), figures,
+view.html."""
 
 from __future__ import annotations
 
@@ -46,7 +47,7 @@ def plan_summary(plan: Any, kin: Any) -> Any:
 
 
 def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True) -> dict[str, Any]:
-    """Plan a task file and write plan.csv, summary.json and the figures; returns the summary.
+    """Plan a task file and write plan.csv, summary.json, the figures and view.html; returns the summary.
 
     Raises TaskError for a malformed task (nothing is written) and InfeasibleError for one that cannot be
     planned (after writing summary.json with `ok: false` and infeasible.png into the folder).
@@ -79,5 +80,9 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True)
     write_summary(folder / "summary.json", summary)
     if drawing is not None:
         drawing.finish()
+    if figures:  # view.html beside the figures: the 3-D replay (`suture view`)
+        from ..replay.view import write_view
+
+        write_view(folder, plan=plan)
     summary["out_dir"] = str(folder)
     return summary

@@ -104,7 +104,7 @@ def write_refused(folder: Path, loaded: Any, exc: Any, recover: bool) -> None:
 def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
                 out: Path | None, recover: bool, confirm: Callable[[str], bool],
                 say: Callable[[str], None]) -> dict[str, Any] | None:
-    """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json and the figures.
+    """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json, the figures and view.html.
 
     Returns the summary (`ok` false: completed outside the acceptance limits), or None when `recover` finds
     nothing to recover; raises InfeasibleError (nothing moved), TaskError or HardwareError (a safety stop,
@@ -159,6 +159,9 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
 
         run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error, outcome.in_body,
                     folder)
+        from ..replay.view import write_view
+
+        write_view(folder, plan=plan)  # view.html beside the figures: the 3-D replay (`suture view`)
     summary["out_dir"] = str(folder)
     if outcome.breach is not None:
         b = outcome.breach

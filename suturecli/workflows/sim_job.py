@@ -30,7 +30,7 @@ def _snapshot_time(plan: Any) -> float:
 
 
 def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> dict[str, Any]:
-    """Simulate a task file; writes sim.csv, summary.json and the figures; returns the summary (with `ok`).
+    """Simulate a task file; writes sim.csv, summary.json, the figures and view.html; returns the summary (with `ok`).
 
     overrides: any `sim` setting (control, rate_hz, kp, kd, observer_rad_s, lead_in_s, settle_s) or `sim.plant`
     setting (mass_scale, joint_damping, sensor_noise, seed, payload_kg, friction_nm, start_offset_rad,
@@ -84,6 +84,10 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     write_summary(folder / "summary.json", summary)
     if drawing is not None:
         drawing.finish()
+    if figures:  # view.html beside the figures: the 3-D replay (`suture view`)
+        from ..replay.view import write_view
+
+        write_view(folder, plan=plan)
     summary["out_dir"] = str(folder)
     summary["gui_shown"] = result.gui
     if result.diverged:
