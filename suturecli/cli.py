@@ -10,6 +10,7 @@ from . import __version__
 from .commands import batch as batch_cmd
 from .commands import calibrate as calibrate_cmd
 from .commands import emulate as emulate_cmd
+from .commands import export as export_cmd
 from .commands import plan as plan_cmd
 from .commands import ports as ports_cmd
 from .commands import run as run_cmd
@@ -47,7 +48,8 @@ def main(
 for name, func in (("plan", plan_cmd.plan), ("sim", sim_cmd.sim), ("run", run_cmd.run), ("check", task_tools.check),
                    ("tasks", task_tools.tasks), ("init", task_tools.init), ("schema", task_tools.schema),
                    ("emulate", emulate_cmd.emulate), ("batch", batch_cmd.batch),
-                   ("ports", ports_cmd.ports), ("view", view_cmd.view)):
+                   ("ports", ports_cmd.ports), ("view", view_cmd.view),
+                   ("export", export_cmd.export)):
     app.command(name, cls=SutureCommand)(func)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 

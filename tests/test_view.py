@@ -116,3 +116,15 @@ def test_suture_view_needs_the_task_of_a_custom_folder(plan_folder, tmp_path):
     assert result.exit_code == 2
     assert "names task 'my-own-task', not a bundled task; give its task file with --task" in result.output
     assert sorted(p.name for p in folder.iterdir()) == ["plan.csv", "summary.json"]
+
+
+def test_export_without_the_ros_extra_is_one_line(plan_folder, monkeypatch):
+    """Without mcap-ros2-support: exit 2, one line naming the extra, nothing written."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mcap_ros2.writer", None)
+    result = runner.invoke(app, ["export", str(plan_folder), "--mcap"])
+    assert result.exit_code == 2
+    assert result.output.strip() == ("error: --mcap needs the optional packages mcap and mcap-ros2-support: "
+                                     "pip install 'suturecli[ros]'")
+    assert not (plan_folder / "replay.mcap").exists()

@@ -78,7 +78,7 @@ def robot_data(robot: Any) -> dict[str, Any]:
     return {"joints": joints, "shapes": shapes, "frames": frames}
 
 
-def _decimate(x: np.ndarray, n: int) -> np.ndarray:
+def decimate(x: np.ndarray, n: int) -> np.ndarray:
     """Indices of at most n samples, evenly spread, first and last included."""
     if len(x) <= n:
         return np.arange(len(x))
@@ -147,8 +147,8 @@ def scene_objects(loaded: Any) -> dict[str, Any]:
 def replay_data(log: Log, loaded: Any, robot: Any, planned_tip: np.ndarray, title: str) -> dict[str, Any]:
     """Everything the page needs, JSON-ready. q is shipped whole (every CSV row, exact floats)."""
     t = log.t_s
-    idx = _decimate(t, PATH_POINTS)
-    pidx = _decimate(planned_tip, PATH_POINTS)
+    idx = decimate(t, PATH_POINTS)
+    pidx = decimate(planned_tip, PATH_POINTS)
     traces = {"tip error [mm]": _bucket_max(t, log.tip_error_m * 1e3, PLOT_POINTS),
               "RCM error [mm]": _bucket_max(t, log.rcm_error_m * 1e3, PLOT_POINTS)}
     if log.needle_force_N is not None:
