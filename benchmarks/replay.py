@@ -49,7 +49,7 @@ def main() -> None:
         path = write_view(folder, plan=plan)
         took = time.perf_counter() - start
         text = path.read_text(encoding="utf-8")
-        blob = json.loads(re.search(r'type="application/json">(.*?)</script>', text, re.S).group(1)
+        blob = json.loads(re.search(r'type="application/json">(.*?)</script>', text, re.DOTALL).group(1)
                           .replace("<\\/", "</"))
         page_q = np.stack([np.frombuffer(base64.b64decode(c), dtype="<f8") for c in blob["q"]], axis=1)
         print(f"{folder}: {log.kind}, {len(log.t_s)} rows; view.html {path.stat().st_size / 1e6:.2f} MB in "

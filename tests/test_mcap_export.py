@@ -105,7 +105,7 @@ def test_tf_chain_puts_the_jaw_tip_where_pinocchio_does(exported, robot):
 
 
 def test_markers_hold_the_scene(exported):
-    folder, topics, _ = exported
+    _, topics, _ = exported
     markers = topics["/suture/markers"][0][1].markers
     assert {m.ns for m in markers} == {"trocar", "body_wall", "tissue", "entry", "exit", "needle",
                                        "planned_tip_path"}

@@ -157,6 +157,8 @@ def test_cli_nominal_exit_0_and_figures(short_task, tmp_path):
     for name in ("sim_errors.png", "sim_tracking.png", "sim_torques.png", "sim_snapshot.png"):
         png = (tmp_path / name).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    page = (tmp_path / "view.html").read_text()  # the replay beside the figures: achieved path, needle force
+    assert '"kind":"sim"' in page and "needle force [N]" in page and '"achieved_tip":[[' in page
 
 
 def test_cli_outside_acceptance_exits_1(tmp_path):

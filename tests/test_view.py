@@ -28,7 +28,7 @@ def plan_folder(tmp_path_factory, default_task_path):
 
 def page_data(path):
     text = path.read_text(encoding="utf-8")
-    blob = re.search(r'<script id="suture-data" type="application/json">(.*?)</script>', text, re.S).group(1)
+    blob = re.search(r'<script id="suture-data" type="application/json">(.*?)</script>', text, re.DOTALL).group(1)
     return text, json.loads(blob.replace("<\\/", "</"))
 
 

@@ -24,6 +24,7 @@ def page_of_plan(tmp_path_factory, default_task_path):
 
     folder = tmp_path_factory.mktemp("browser") / "plan"
     execute_plan(default_task_path, folder, figures=False)
+    assert not (folder / "view.html").exists()  # --no-figures skips the page too
     write_view(folder)
     errors: list[str] = []
     with sync_api.sync_playwright() as p:

@@ -52,7 +52,7 @@ def urdf_joints(urdf_text: str) -> list[dict[str, Any]]:
 
 
 def _stamp(t_s: float) -> dict[str, int]:
-    ns = int(round(t_s * 1e9))
+    ns = round(t_s * 1e9)
     return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
 
 
@@ -129,7 +129,7 @@ def write_mcap(log: Log, robot: Any, scene: dict[str, Any], planned: np.ndarray,
             "visualization_msgs/MarkerArray", "geometry_msgs/WrenchStamped")}
 
         def put(topic: str, kind: str, msg: dict[str, Any], t_s: float) -> None:
-            ns = int(round(t_s * 1e9))
+            ns = round(t_s * 1e9)
             w.write_message(topic, schema[kind], msg, log_time=ns, publish_time=ns, sequence=counts[topic])
             counts[topic] += 1
 

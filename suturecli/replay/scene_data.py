@@ -8,6 +8,7 @@ The page and the MCAP export both read this data; nothing here knows about HTML 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -91,7 +92,7 @@ def _bucket_max(t: np.ndarray, y: np.ndarray, n: int) -> tuple[list[float], list
         return t.tolist(), [float(v) if np.isfinite(v) else 0.0 for v in y]
     edges = np.linspace(0, len(y), n + 1).astype(int)
     ts, ys = [], []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in pairwise(edges):
         if b <= a:
             continue
         seg = np.nan_to_num(y[a:b])

@@ -56,7 +56,7 @@ def write_view(folder: Path, task_file: Path | None = None, loaded: Any = None, 
 
 def export_mcap(folder: Path, out: Path | None = None, task_file: Path | None = None) -> tuple[Path, Counter]:
     """DIR/replay.mcap (or `out`) for a plan, sim or run folder; returns its path and messages per topic."""
-    from .mcap_export import writer_class, write_mcap
+    from .mcap_export import write_mcap, writer_class
     from .scene_data import PATH_POINTS, decimate, scene_objects
 
     writer_class()  # the optional packages first: a clear line before any work

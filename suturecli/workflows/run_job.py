@@ -161,7 +161,10 @@ def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: i
                     folder)
         from ..replay.view import write_view
 
-        write_view(folder, plan=plan)  # view.html beside the figures: the 3-D replay (`suture view`)
+        try:  # view.html beside the figures (`suture view`); a page that cannot be written never hides the outcome
+            write_view(folder, plan=plan)
+        except (TaskError, OSError) as exc:
+            say(f"view.html not written: {exc}")
     summary["out_dir"] = str(folder)
     if outcome.breach is not None:
         b = outcome.breach

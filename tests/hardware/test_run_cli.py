@@ -63,6 +63,7 @@ def test_run_completes_from_off_start_with_files(robot, default_plan, tmp_path):
     assert len(log) == summary["samples"] + np.sum(log["phase"] == "approach")
     for name in ("run_joints.png", "run_errors.png"):
         assert (tmp_path / "out" / name).stat().st_size > 10_000
+    assert "window.sutureView" in (tmp_path / "out" / "view.html").read_text()  # the replay beside the figures
 
 
 def test_run_shows_plan_and_declining_moves_nothing(robot, tmp_path):
