@@ -29,32 +29,32 @@ def find_log(folder: Path) -> Path:
 
 
 def read_log(path: Path) -> Log:
-    """The rows of plan.csv / sim.csv / run.csv (floats exactly as written)."""
+    """The rows of plan.csv / sim.csv / run.csv (floats exactly as written; numpy's C parser: 40 000 rows in
+    a fraction of a second)."""
     kind = path.stem
     with path.open(newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if len(rows) < 2:
-        raise TaskError(f"{path}: no rows")
-    header, body = rows[0], rows[1:]
+        header = next(csv.reader(fh), [])
     col = {name: i for i, name in enumerate(header)}
     missing = [c for c in ["t_s", *JOINTS, *TIP, "tip_error_m", "rcm_error_m", "phase"] if c not in col]
     if missing:
         raise TaskError(f"{path}: missing column {missing[0]}")
-
-    def floats(names: list[str]) -> np.ndarray:
-        try:
-            return np.array([[float(r[col[n]]) for n in names] for r in body], dtype=float)
-        except (ValueError, IndexError) as exc:
-            raise TaskError(f"{path}: unreadable row ({exc})") from None
-
-    force = wrench = None
+    names = ["t_s", *JOINTS, *TIP, "tip_error_m", "rcm_error_m"]
     if "needle_force_N" in col:
-        force = floats(["needle_force_N"])[:, 0]
-        wrench = floats(["needle_fx_N", "needle_fy_N", "needle_fz_N"])
-    t = floats(["t_s"])[:, 0]
-    errs = floats(["tip_error_m", "rcm_error_m"])
-    return Log(kind=kind, t_s=t, q=floats(JOINTS), tip=floats(TIP), tip_error_m=errs[:, 0], rcm_error_m=errs[:, 1],
-               phase=[r[col["phase"]] for r in body], needle_force_N=force, needle_wrench=wrench)
+        names += ["needle_force_N", "needle_fx_N", "needle_fy_N", "needle_fz_N"]
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=[col[n] for n in names], dtype=float, ndmin=2)
+        phase = np.loadtxt(path, delimiter=",", skiprows=1, usecols=col["phase"], dtype=str, ndmin=1)
+    except ValueError as exc:
+        raise TaskError(f"{path}: unreadable row ({exc})") from None
+    if len(data) == 0:
+        raise TaskError(f"{path}: no rows")
+    c = {n: data[:, i] for i, n in enumerate(names)}
+    force = c.get("needle_force_N")
+    wrench = np.stack([c[n] for n in ("needle_fx_N", "needle_fy_N", "needle_fz_N")], axis=1) if force is not None \
+        else None
+    return Log(kind=kind, t_s=c["t_s"], q=np.stack([c[n] for n in JOINTS], axis=1),
+               tip=np.stack([c[n] for n in TIP], axis=1), tip_error_m=c["tip_error_m"], rcm_error_m=c["rcm_error_m"],
+               phase=[str(p) for p in phase], needle_force_N=force, needle_wrench=wrench)
 
 
 def read_summary(folder: Path) -> dict[str, Any]:
