@@ -11,11 +11,13 @@ from .commands import batch as batch_cmd
 from .commands import calibrate as calibrate_cmd
 from .commands import commission as commission_cmd
 from .commands import emulate as emulate_cmd
+from .commands import export as export_cmd
 from .commands import plan as plan_cmd
 from .commands import ports as ports_cmd
 from .commands import run as run_cmd
 from .commands import sim as sim_cmd
 from .commands import task_tools
+from .commands import view as view_cmd
 from .commands.common import SutureCommand, SutureGroup
 
 app = typer.Typer(
@@ -47,7 +49,8 @@ def main(
 for name, func in (("plan", plan_cmd.plan), ("sim", sim_cmd.sim), ("run", run_cmd.run), ("check", task_tools.check),
                    ("tasks", task_tools.tasks), ("init", task_tools.init), ("schema", task_tools.schema),
                    ("emulate", emulate_cmd.emulate), ("batch", batch_cmd.batch),
-                   ("ports", ports_cmd.ports), ("commission", commission_cmd.commission)):
+                   ("ports", ports_cmd.ports), ("commission", commission_cmd.commission), ("view", view_cmd.view),
+                   ("export", export_cmd.export)):
     app.command(name, cls=SutureCommand)(func)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 

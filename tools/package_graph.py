@@ -26,7 +26,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("analysis",),
     ("sim", "hardware"),
     ("emulator", "calibration", "commissioning"),
-    ("figures",),
+    ("figures", "replay"),
     ("reports",),
     ("workflows",),
     ("batch",),

@@ -140,7 +140,8 @@ def write_refused(folder: Path, loaded: Any, exc: Any, recover: bool, prov: dict
 def execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: int | None, servo: str | None,
                 out: Path | None, recover: bool, confirm: Callable[[str], bool],
                 say: Callable[[str], None], air: tuple[float, float] | None = None) -> dict[str, Any] | None:
-    """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json and the figures.
+    """Plan, connect, confirm and execute a task on the robot; writes run.csv, summary.json, the figures and
+    view.html.
 
     air: (offset_m, speed_scale) for an air run (planning/air_run.py), into the folder `air-run/`.
 
@@ -256,6 +257,7 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
 
                 run_figures(plan, outcome.path_t, outcome.path_q, outcome.tip_error, outcome.rcm_error,
                             outcome.in_body, folder)
+                _write_view(folder, plan, say)
     except OutputError as exc:  # a full disk after the robot stopped: exit 3 like the run's other failures
         raise HardwareError(f"{stop}; {exc}" if stop else str(exc)) from None
     summary["out_dir"] = str(folder)
@@ -264,6 +266,17 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
     if log_error is not None:
         raise log_error
     return summary
+
+
+def _write_view(folder: Path, plan: Any, say: Callable[[str], None]) -> None:
+    """view.html beside the figures (`suture view`); a page that cannot be written never hides the outcome."""
+    from ..errors import TaskError
+    from ..replay.view import write_view
+
+    try:
+        write_view(folder, plan=plan)
+    except (TaskError, OSError) as exc:
+        say(f"view.html not written: {exc}")
 
 
 def _redraw(folder: Path, plan: Any, record: dict[str, Any]) -> None:
