@@ -1,7 +1,13 @@
-"""Shared fixtures; the terminal width is pinned so rich output is stable in CLI tests."""
+"""Shared fixtures; the terminal width is pinned so rich output is stable in CLI tests.
+
+Tests marked `realtime` (a whole `suture run` against the emulator, judged on wall-clock timing) run after
+every other test, one at a time in their collection order, so nothing else of the suite runs beside them.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 from pathlib import Path
 
@@ -9,6 +15,45 @@ import pytest
 
 os.environ.setdefault("COLUMNS", "120")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Move the realtime tests behind all others (a stable sort: each group keeps its collection order)."""
+    items.sort(key=lambda item: item.get_closest_marker("realtime") is not None)
+
+
+HARNESS_PRIORITY = 70  # SCHED_FIFO of a realtime test's own thread: below the control loop (80) and the emulator (90)
+
+
+@pytest.fixture(autouse=True)
+def _realtime_harness(request):
+    """A realtime test's own thread must never hold up the emulator's, which shares this process.
+
+    The emulator stands in for a controller with its own CPU, but its thread shares this interpreter (and its
+    lock) with the test's: a test thread preempted by other work while it holds the lock, or a garbage
+    collection over the ~220 000 objects the suite holds by then (a full one took 1.7 s of wall time here),
+    stalls the emulator as no controller stalls. So the test's thread runs under SCHED_FIFO below
+    the control loop and the emulator (when granted; SCHED_RESET_ON_FORK: `suture run` and forked control
+    PCs start at normal priority, as a user's run does), the heap so far is frozen out of the collector, and
+    automatic collection is off during the test (a ControlPC turns it back on for the control PC's process).
+    """
+    if request.node.get_closest_marker("realtime") is None:
+        yield
+        return
+    gc.collect()
+    gc.freeze()
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(HARNESS_PRIORITY))
+    except (OSError, AttributeError):  # not granted, or no POSIX scheduling: the thread stays as it was
+        pass
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setscheduler(0, policy, param)
 
 
 @pytest.fixture(scope="session")

@@ -9,6 +9,11 @@
 
 The controller itself (motion, joints, drives, faults, node state) is `controller.EmulatedController`;
 this module serves it: a TCP server for the listen node and two pymodbus servers, on one asyncio thread.
+
+The emulator stands in for a controller and drives that have their own CPUs, and its clock is the wall
+clock: a serving thread kept waiting by other work on this PC would take packets late, fire the data
+timeout and the drives' watchdog on packets already sent, and answer state reads late. So its thread asks
+for SCHED_FIFO (`realtime_priority`, as `suture run`'s control loop does) and says in `scheduling` what it got.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import HardwareError, SutureError, TaskError
 from ..hardware.modbus_link import quiet_pymodbus
+from ..hardware.realtime import realtime_priority
 from .controller import ARM_MODES, EmulatedController
 from .faults import FAULT_KINDS, Fault, parse_fault
 from .modbus_devices import refuse_block_reads, servo_devices, tm_device
@@ -34,6 +40,9 @@ if TYPE_CHECKING:
 __all__ = ["ARM_MODES", "FAULT_KINDS", "QUIRKS", "Emulator", "Fault", "Quirks", "parse_fault", "parse_quirks"]
 
 TICK_S = 0.002  # wall-clock period of the state update and the record
+# SCHED_FIFO of the serving thread: above the control loop's (run.realtime_priority, 80), since the controller it
+# stands in for never waits for the control PC's software
+REALTIME_PRIORITY = 90
 
 
 class Emulator(EmulatedController):
@@ -43,6 +52,8 @@ class Emulator(EmulatedController):
         host: address to listen on (tests: always 127.0.0.1).
         tm_port, modbus_port, servo_port: ports; 0 picks a free one (read the attribute after start()).
         record: CSV file of the joints the arm reached, t_s,q1..q8 [s, rad].
+        realtime_priority: SCHED_FIFO priority of the serving thread (0 = normal priority); what the OS
+            granted is in `scheduling` once started.
         quirks: a Quirks, or `--quirk` texts such as ["no-tag-push", "slow-stop-reply:0.2"] (quirks.py).
     """
 
@@ -59,6 +70,7 @@ class Emulator(EmulatedController):
         arm: str = "servo",
         listen_data_timeout_s: float | None = None,
         quirks: Quirks | list[str] | tuple[str, ...] = (),
+        realtime_priority: int = REALTIME_PRIORITY,
     ) -> None:
         quirks = quirks if isinstance(quirks, Quirks) else parse_quirks(list(quirks))
         super().__init__(robot, speed, faults, arm, listen_data_timeout_s, quirks)
@@ -69,6 +81,8 @@ class Emulator(EmulatedController):
         self._servers: list[Any] = []
         self._record_fh: Any = None
         self._tick_task: asyncio.Future | None = None
+        self.realtime_priority = int(realtime_priority)
+        self.scheduling = ""  # what the serving thread got (realtime_priority's line), once started
 
     def start(self) -> None:
         """Open the three servers (port 0 = a free port; the real ports land in the attributes)."""
@@ -116,6 +130,11 @@ class Emulator(EmulatedController):
         self.stop()
 
     def _run_loop(self) -> None:
+        with realtime_priority(self.realtime_priority, "emulator", "realtime_priority",
+                               "stalls of this PC delay the emulated controller") as self.scheduling:
+            self._serve()
+
+    def _serve(self) -> None:
         loop = asyncio.new_event_loop()
         self._loop = loop
         asyncio.set_event_loop(loop)

@@ -15,26 +15,28 @@ from collections.abc import Iterator
 
 
 @contextlib.contextmanager
-def realtime_priority(priority: int) -> Iterator[str]:
+def realtime_priority(priority: int, who: str = "control loop", setting: str = "run.realtime_priority",
+                      stalls: str = "stalls of this PC delay the wrist") -> Iterator[str]:
     """Run the block under SCHED_FIFO at `priority` (1..99; 0 = do not ask); yield one line saying what holds.
 
-    The process's previous policy is restored afterwards, so figures and files are written at normal priority.
+    `who` names what runs real-time in that line, `setting` where a 0 came from, `stalls` what a refusal costs.
+    On Linux the policy is the calling thread's (threads it starts inherit it); the previous policy is restored
+    afterwards, so figures and files are written at normal priority.
     """
     if priority <= 0:
-        yield "control loop: normal priority (run.realtime_priority 0)"
+        yield f"{who}: normal priority ({setting} 0)"
         return
     if not hasattr(os, "sched_setscheduler"):
-        yield "control loop: normal priority (this OS has no SCHED_FIFO)"
+        yield f"{who}: normal priority (this OS has no SCHED_FIFO)"
         return
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except OSError as exc:
-        yield (f"control loop: normal priority (SCHED_FIFO {priority} refused: {exc.strerror}); stalls of this PC "
-               f"delay the wrist")
+        yield f"{who}: normal priority (SCHED_FIFO {priority} refused: {exc.strerror}); {stalls}"
         return
     try:
-        yield f"control loop: SCHED_FIFO priority {priority}"
+        yield f"{who}: SCHED_FIFO priority {priority}"
     finally:
         with contextlib.suppress(OSError):
             os.sched_setscheduler(0, policy, param)

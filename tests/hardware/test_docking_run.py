@@ -22,6 +22,8 @@ from suturecli.emulator.server import Emulator
 from suturecli.planning.segment import SUTURE
 from suturecli.spec.resources import default_task_path
 
+pytestmark = pytest.mark.realtime  # whole runs against the emulator, judged on wall-clock time
+
 runner = CliRunner()
 # Found by sampling arm poses: the instrument is below the wall level beside the body (outside it), and every
 # candidate route to the dock pose (direct, withdrawn along the instrument, via the port's line) sweeps through it.

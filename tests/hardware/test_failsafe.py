@@ -20,6 +20,8 @@ from suturecli.planning.body import BodyMonitor
 from suturecli.planning.segment import SUTURE
 from suturecli.spec.resources import default_task_path
 
+pytestmark = pytest.mark.realtime  # whole runs against the emulator, judged on wall-clock time
+
 
 def _throw_s(plan) -> float:
     return float(plan.t[np.flatnonzero(plan.phase == SUTURE)[0]])

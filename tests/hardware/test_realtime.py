@@ -29,3 +29,21 @@ def test_priority_zero_asks_for_nothing():
     with realtime_priority(0) as line:
         assert os.sched_getscheduler(0) == before
     assert line == "control loop: normal priority (run.realtime_priority 0)"
+
+
+def test_the_emulator_serves_under_fifo_above_the_control_loop_or_says_why_not(robot):
+    """The emulator's serving thread (the controller's own CPU) asks for SCHED_FIFO above the control loop's 80."""
+    from suturecli.emulator.server import REALTIME_PRIORITY, Emulator
+    from suturecli.spec.task import Run
+
+    assert REALTIME_PRIORITY > Run.model_fields["realtime_priority"].default
+    with Emulator(robot, arm="ideal") as emu:
+        tid = emu._thread.native_id
+        inside = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+    if emu.scheduling == f"emulator: SCHED_FIFO priority {REALTIME_PRIORITY}":
+        assert inside == (os.SCHED_FIFO, REALTIME_PRIORITY)
+    else:
+        assert f"SCHED_FIFO {REALTIME_PRIORITY} refused" in emu.scheduling and inside[0] != os.SCHED_FIFO
+    with Emulator(robot, arm="ideal", realtime_priority=0) as emu:
+        assert os.sched_getscheduler(emu._thread.native_id) != os.SCHED_FIFO
+    assert emu.scheduling == "emulator: normal priority (realtime_priority 0)"

@@ -37,6 +37,7 @@ def _one_error_line(result) -> str:
     return lines[0]
 
 
+@pytest.mark.realtime
 def test_run_completes_from_off_start_with_files(robot, default_plan, tmp_path):
     """From beside the dock pose run approaches, streams dock to dock, completes (exit 0), writes run.csv, summary, PNGs.
 
@@ -242,6 +243,7 @@ def test_emulate_busy_port_is_exit_2(robot):
     assert result.exit_code == 2 and f"--tm-port: cannot listen on 127.0.0.1:{emu.tm_port}" in _one_error_line(result)
 
 
+@pytest.mark.realtime
 def test_sigterm_during_run_stops_the_robot(robot, tmp_path):
     """SIGTERM to `suture run` mid-trajectory stops the robot (emulator sees the stop) and exits."""
     with Emulator(robot, speed=1.0) as emu:

@@ -19,6 +19,8 @@ from suturecli.hardware.tm_state import TmStatus
 from suturecli.planning.segment import SUTURE
 from suturecli.spec.task import RunLimits
 
+pytestmark = pytest.mark.realtime  # whole runs against the emulator, judged on wall-clock time
+
 SPEED = FAST
 OK_STATUS = TmStatus(False, True, False, 0)
 
