@@ -20,12 +20,17 @@ def servo(emulator, robot):
     client.close()
 
 
-def _stream(client: ServoClient, seconds: float, speed: float = 1.0, start: float = 0.0) -> float:
-    """Write a pitch-disc target moving at `speed` [rad/s] every 10 ms for `seconds`; return the last target."""
+def _stream(client: ServoClient, seconds: float, speed: float = 1.0, start: float = 0.0, clock=None) -> float:
+    """Write a pitch-disc target moving at `speed` [rad/s] every 10 ms for `seconds`; return the last target.
+
+    clock (e.g. the emulator's `now`): read right after each write, the last reading in `_stream.written_at`
+    (when the drive took its last target, not when the caller got round to reading the clock afterwards)."""
     t0 = time.monotonic()
     while (t := time.monotonic() - t0) < seconds:
         a = start + speed * t
         client.write_targets(np.array([0.0, a, 0.0, 0.0]))
+        if clock is not None:
+            _stream.written_at = clock()
         time.sleep(0.01)
     return a
 
@@ -43,8 +48,8 @@ def test_silence_holds_the_disc_with_the_status_bit_until_re_enabled(servo, emul
     """No target for watchdog_s: the drive holds (decelerating), says so, ignores targets until enabled again."""
     servo.write_watchdog_s(0.1)
     servo.enable(True)
-    last = _stream(servo, 0.3)
-    t_last = emulator.now()
+    last = _stream(servo, 0.3, clock=emulator.now)
+    t_last = _stream.written_at
     time.sleep(0.3)
     held = servo.read_state()
     assert held.watchdog_held == (True,) * 4 and held.faults == (False,) * 4
