@@ -12,6 +12,7 @@ from .commands import calibrate as calibrate_cmd
 from .commands import emulate as emulate_cmd
 from .commands import plan as plan_cmd
 from .commands import ports as ports_cmd
+from .commands import robust as robust_cmd
 from .commands import run as run_cmd
 from .commands import sim as sim_cmd
 from .commands import task_tools
@@ -46,7 +47,7 @@ def main(
 for name, func in (("plan", plan_cmd.plan), ("sim", sim_cmd.sim), ("run", run_cmd.run), ("check", task_tools.check),
                    ("tasks", task_tools.tasks), ("init", task_tools.init), ("schema", task_tools.schema),
                    ("emulate", emulate_cmd.emulate), ("batch", batch_cmd.batch),
-                   ("ports", ports_cmd.ports)):
+                   ("ports", ports_cmd.ports), ("robust", robust_cmd.robust)):
     app.command(name, cls=SutureCommand)(func)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 

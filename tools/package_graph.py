@@ -30,7 +30,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("reports",),
     ("workflows",),
     ("batch",),
-    ("ports",),
+    ("ports", "robust"),
     ("commands",),
     ("cli",),
     ("__main__",),

@@ -38,7 +38,11 @@ def _materialise(job: Job, root: Path) -> Path:
     return task_path
 
 
-def _execute(command: str, task_path: Path, out: Path, figures: bool) -> dict[str, Any]:
+def _execute(command: str, task_path: Path, out: Path, figures: bool, values: dict[str, float]) -> dict[str, Any]:
+    if command.startswith("robust-"):  # one trial of `suture robust`: the entry's values are its drawn truth
+        from ..workflows.robust_job import execute_robust
+
+        return execute_robust(task_path, command, values)
     if command == "ports":  # one candidate of `suture ports`: the plan's summary and margins, no files
         from ..workflows.port_job import execute_port
 
@@ -79,7 +83,7 @@ def _category(exc: SutureError) -> str:
 def _run(job: Job, root: Path, out: Path) -> tuple[str, str, str, dict[str, Any] | None, dict[str, bytes]]:
     """Status, category, raw message, returned summary and extra files (a traceback) of one command run."""
     try:
-        summary = _execute(job.command, _materialise(job, root), out, job.figures)
+        summary = _execute(job.command, _materialise(job, root), out, job.figures, job.entry.values)
     except SutureError as exc:
         status = "failed" if exc.exit_code == EXIT_LIMITS else "error"
         return status, _category(exc), "; ".join(exc.lines()), None, {}

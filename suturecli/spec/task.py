@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from .resources import DEFAULT_ROBOT
 from .sweep_model import Sweep
 from .tissue_params import TissueModel
+from .uncertainty import Uncertainty
 from .validation import Real, Vec3
 
 
@@ -89,6 +90,8 @@ class Acceptance(_Section):
     min_insertion_m: Real = Field(default=0.03, ge=0.0, description="wrist-pitch axis past the trocar [m]")
     min_chord_m: Real = Field(default=0.002, ge=0.0, le=0.1,
                               description="shortest throw: |entry - exit| below this is refused [m]")
+    min_success: Real = Field(default=0.95, ge=0.0, le=1.0,
+                              description="`suture robust` exits 0 when the success interval's lower bound is at least this")
 
 
 JOINT_COUNT = 8
@@ -251,6 +254,7 @@ class Task(_Section):
     docking: Docking = Docking()
     sim: Sim = Sim()
     run: Run = Run()
+    uncertainty: Uncertainty = Field(default_factory=Uncertainty, description="what the truth may differ by (`suture robust`)")
     sweep: Sweep | None = Field(default=None, description="variants for `suture batch` (others ignore it)")
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 OUT_ROOT = Path("suture-out")
-COMMAND_FOLDERS = ("plan", "sim", "run", "ports")
+COMMAND_FOLDERS = ("plan", "sim", "run", "ports", "robust")
 
 
 def output_dir(out: Path | None, task_name: str, command: str) -> Path:

@@ -1,0 +1,102 @@
+"""One `suture robust` trial on a worker: the plan made from the task as written, measured against a drawn truth.
+
+The truth (a dict of `spec.uncertainty.drawn_keys` values) moves the trocar, the needle tip in the jaw frame and
+the wrist servo zeros (docs/method.md "Robustness", eq. R1-R4); `robust-sim` also runs `suture sim`'s plant
+with the drawn mass scale, damping, sensor noise and needle radius against that truth.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..spec.task import LoadedTask
+from ..spec.uncertainty import JOINTS, WRIST_JOINTS
+
+PLAN_COMMAND, SIM_COMMAND = "robust-plan", "robust-sim"  # batch job commands (batch.jobs._execute)
+PLAN_REFUSED = "plan_acceptance"  # category of a trial whose plan misses the task's own `acceptance`
+# The worker's plan of the last task it saw: every trial plans the same task as written.
+_PLANS: dict[str, Any] = {}
+
+
+def run_limits(loaded: LoadedTask) -> dict[str, float | bool]:
+    """What `suture run` accepts on the real robot (workflows.run_job.run_summary, a run that completed)."""
+    lim = loaded.task.run.limits
+    return {"tip_error_m": lim.accept_tip_error_m, "rcm_error_m": lim.accept_rcm_error_m,
+            "starts_outside_body": True, "ends_outside_body": True}
+
+
+def believed_plan(task_path: Path) -> tuple[Any, Any, list[str]]:
+    """(plan, kinematics, the plan's own acceptance failures) of the task file; InfeasibleError as `plan_task`."""
+    from ..planning.planner import plan_task
+    from ..spec.task_file import load_task
+    from .plan_job import plan_summary
+    from .port_job import kinematics_for
+
+    key = hashlib.sha256(Path(task_path).read_bytes()).hexdigest()
+    if key not in _PLANS:
+        _PLANS.clear()
+        loaded = load_task(task_path)
+        kin = kinematics_for(loaded)
+        try:
+            plan = plan_task(loaded, kin)
+        except Exception as exc:  # an infeasible task is infeasible in every trial: remember why
+            _PLANS[key] = exc
+            raise
+        _PLANS[key] = (plan, kin, plan_summary(plan, kin).summary["failures"])
+    cached = _PLANS[key]
+    if isinstance(cached, Exception):
+        raise cached
+    return cached
+
+
+def true_plan(plan: Any, truth: dict[str, float]) -> Any:
+    """The plan as the truth sees it: the body wall through the true trocar (eq. R1) and the needle tip moved by
+    the jaw-tip offset error (eq. R2); the planned joints, tip path and tissue points are unchanged."""
+    task = plan.loaded.task
+    d_trocar = np.array([truth["trocar_dx_m"], truth["trocar_dy_m"], truth["trocar_dz_m"]])
+    trocar = tuple(float(v) for v in np.asarray(task.trocar, dtype=float) + d_trocar)
+    loaded = plan.loaded.model_copy(update={"task": task.model_copy(update={"trocar": trocar})})
+    d_tip = np.array([truth["tip_dx_m"], truth["tip_dy_m"], truth["tip_dz_m"]])
+    return replace(plan, loaded=loaded, tip_in_jaw=np.asarray(plan.tip_in_jaw, dtype=float) + d_tip)
+
+
+def servo_zero(truth: dict[str, float]) -> np.ndarray:
+    """(8,) real minus commanded joint angle: the wrist servos' zero errors (eq. R3) [rad]."""
+    dq = np.zeros(JOINTS)
+    for j in WRIST_JOINTS:
+        dq[j - 1] = truth[f"servo_zero_q{j}_rad"]
+    return dq
+
+
+def _verdict(summary: dict[str, Any], loaded: LoadedTask, refused: list[str]) -> dict[str, Any]:
+    from ..analysis.evaluation import check_acceptance
+
+    limits = run_limits(loaded)
+    failures = check_acceptance(summary, limits)
+    summary.update({"ok": not failures and not refused, "failures": refused + failures, "limits": limits,
+                    "category": PLAN_REFUSED if refused else ("" if not failures else "acceptance")})
+    return summary
+
+
+def execute_robust(task_path: Path, command: str, truth: dict[str, float]) -> dict[str, Any]:
+    """One trial's errors against its truth, `ok` when within `run_limits`; writes nothing."""
+    from ..analysis.evaluation import evaluate_motion
+
+    plan, kin, refused = believed_plan(task_path)
+    truth_plan = true_plan(plan, truth)
+    if command == PLAN_COMMAND:  # kinematics only: the commanded joints reach the true wrist offset by zero error
+        q = plan.q + servo_zero(truth)
+        summary = evaluate_motion(truth_plan, kin, plan.t, q, plan.tip_d).summary
+        summary.update({"needle_force_max_n": None, "tissue_swept_area_m2": None})
+    else:
+        from .robust_sim import simulate_truth
+
+        summary = simulate_truth(plan, truth_plan, kin, truth)
+    summary.pop("throws", None)
+    summary.pop("phase_durations_s", None)
+    return _verdict(summary, truth_plan.loaded, refused)
