@@ -150,3 +150,20 @@ def test_bad_uncertainty_key_names_the_field(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["robust", str(path), "--command", "plan", "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and "uncertainty.trocar_sigma_m" in result.output
     assert load_task(write_task(tmp_path, "ok", uncertainty={"trocar_sigma_m": [1e-3, 0, 0]}))
+
+
+def test_zero_uncertainty_sim_trial_is_the_nominal_sim(tmp_path: Path) -> None:
+    """`--command sim` with every sigma 0: each trial's figures are `suture sim`'s own, to the bit (same plant,
+    same plan, measured at the task's trocar). 500 Hz keeps it quick and the computed-torque loop stable."""
+    from suturecli.workflows.robust_job import SIM_COMMAND
+    from suturecli.workflows.sim_job import execute_sim
+
+    path = write_task(tmp_path, "rsim", sim={"rate_hz": 500})
+    nominal = execute_sim(path, tmp_path / "sim", figures=False)
+    for k in range(2):
+        truth = {**draw_truth(Uncertainty(), trial_seed(1, k)), "seed": trial_seed(1, k)}
+        trial = execute_robust(path, SIM_COMMAND, truth)
+        for key in ("tip_error_max_m", "rcm_error_max_m", "entry_error_m", "exit_error_m", "bite_depth_m",
+                    "needle_force_max_n", "tissue_swept_area_m2"):
+            assert trial[key] == nominal[key], key
+        assert nominal["needle_force_max_n"] > 0.1  # the tissue model is on: the comparison covers the forces

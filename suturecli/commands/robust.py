@@ -53,9 +53,12 @@ def robust(
     from ..robust.trials import run_robust
 
     bar, good = ProgressBar("robust", note="{task.fields[ok]} succeeded"), [0]
+    first: dict[str, str] = {}  # the first message of each failure category, said once at the end
 
     def done(trial: Any) -> None:
         good[0] += trial.success
+        if not trial.success:
+            first.setdefault(trial.category, f"trial {trial.trial}: {trial.message}")
         if trial.category == "internal":
             from rich.markup import escape
 
@@ -72,6 +75,8 @@ def robust(
     from ..files.writers import write_summary
 
     write_summary(folder / "summary.json", summary)
+    for category, message in sorted(first.items()):
+        typer.echo(f"{summary['failure_categories'][category]} trial(s) failed ({category}), e.g. {message}")
     low, high = summary["success_ci95"]
     typer.echo(f"{summary['trials']} trials ({command}): success {summary['success_probability']:.3f} "
                f"(95 % CI {low:.3f}..{high:.3f}); {result.wall_s:.1f} s on {result.where}; files in {folder}")

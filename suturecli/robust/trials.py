@@ -124,8 +124,9 @@ def run_robust(
     command = PLAN_COMMAND if options.command == "plan" else SIM_COMMAND
     seeds = [trial_seed(options.seed, k) for k in range(options.trials)]
     truths = [draw_truth(u, s) for s in seeds]
-    jobs = [Job(Entry(run=f"trial-{k:05d}", task=loaded.name, file=str(task_path), values=truths[k]),
-                command, text, robot, figures=False) for k in range(options.trials)]
+    jobs = [Job(Entry(run=f"trial-{k:05d}", task=loaded.name, file=str(task_path),
+                      values={**truths[k], "seed": seeds[k]}), command, text, robot, figures=False)
+            for k in range(options.trials)]
     index = {job.entry.run: k for k, job in enumerate(jobs)}
     done: dict[int, Trial] = {}
 

@@ -30,17 +30,22 @@ def run_limits(loaded: LoadedTask) -> dict[str, float | bool]:
             "starts_outside_body": True, "ends_outside_body": True}
 
 
-def believed_plan(task_path: Path) -> tuple[Any, Any, list[str]]:
-    """(plan, kinematics, the plan's own acceptance failures) of the task file; InfeasibleError as `plan_task`."""
+def believed_plan(task_path: Path, command: str = PLAN_COMMAND) -> tuple[Any, Any, list[str]]:
+    """(plan, kinematics, the plan's own acceptance failures) of the task file as `suture plan` makes it, or for
+    SIM_COMMAND as `suture sim` does (sampled at sim.rate_hz); InfeasibleError as `plan_task`."""
     from ..planning.planner import plan_task
     from ..spec.task_file import load_task
     from .plan_job import plan_summary
     from .port_job import kinematics_for
 
-    key = hashlib.sha256(Path(task_path).read_bytes()).hexdigest()
+    key = command + hashlib.sha256(Path(task_path).read_bytes()).hexdigest()
     if key not in _PLANS:
         _PLANS.clear()
         loaded = load_task(task_path)
+        if command == SIM_COMMAND:
+            from ..sim.config import apply_overrides
+
+            loaded = apply_overrides(loaded, {})
         kin = kinematics_for(loaded)
         try:
             plan = plan_task(loaded, kin)
@@ -77,9 +82,12 @@ def _verdict(summary: dict[str, Any], loaded: LoadedTask, refused: list[str]) ->
     from ..analysis.evaluation import check_acceptance
 
     limits = run_limits(loaded)
-    failures = check_acceptance(summary, limits)
+    diverged = summary.get("diverged")
+    failures = ([diverged] if diverged else []) + (check_acceptance(summary, limits) if "tip_error_max_m" in summary
+                                                   else ["the run stopped before the motion began"])
+    category = PLAN_REFUSED if refused else ("diverged" if diverged else ("acceptance" if failures else ""))
     summary.update({"ok": not failures and not refused, "failures": refused + failures, "limits": limits,
-                    "category": PLAN_REFUSED if refused else ("" if not failures else "acceptance")})
+                    "category": category})
     return summary
 
 
@@ -87,7 +95,7 @@ def execute_robust(task_path: Path, command: str, truth: dict[str, float]) -> di
     """One trial's errors against its truth, `ok` when within `run_limits`; writes nothing."""
     from ..analysis.evaluation import evaluate_motion
 
-    plan, kin, refused = believed_plan(task_path)
+    plan, kin, refused = believed_plan(task_path, command)
     truth_plan = true_plan(plan, truth)
     if command == PLAN_COMMAND:  # kinematics only: the commanded joints reach the true wrist offset by zero error
         q = plan.q + servo_zero(truth)
