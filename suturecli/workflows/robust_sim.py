@@ -35,7 +35,7 @@ def simulate_truth(plan: Any, truth_plan: Any, kin: Any, truth: dict[str, float]
     from ..sim.config import apply_overrides, resolve_settings
     from ..sim.results import evaluate_sim
     from ..sim.runner import run_sim
-    from .robust_job import servo_zero
+    from .robust_truth import servo_zero
     from .sim_job import sim_limits
 
     loaded = apply_overrides(plan.loaded, plant_overrides(plan.loaded.task.sim.plant, truth))
