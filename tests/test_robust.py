@@ -167,3 +167,22 @@ def test_zero_uncertainty_sim_trial_is_the_nominal_sim(tmp_path: Path) -> None:
                     "needle_force_max_n", "tissue_swept_area_m2"):
             assert trial[key] == nominal[key], key
         assert nominal["needle_force_max_n"] > 0.1  # the tissue model is on: the comparison covers the forces
+
+
+def test_dask_cluster_gives_the_same_bytes_as_the_local_pool(tmp_path: Path) -> None:
+    """Scheduler + 2 workers on 127.0.0.1: robust.csv is byte for byte the local pool's, summary.json too
+    (timings aside)."""
+    distributed = pytest.importorskip("distributed", reason="the cluster extra (dask[distributed]) is not installed")
+    path = write_task(tmp_path, "rbd", uncertainty={"trocar_sigma_m": 3e-4, "servo_zero_sigma_rad": 0.003})
+    args = ["robust", str(path), "--command", "plan", "--trials", "6", "--seed", "9"]
+    runner = CliRunner()
+    local = runner.invoke(app, [*args, "--workers", "2", "--out", str(tmp_path / "local")])
+    with distributed.LocalCluster(host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address="127.0.0.1:0") as cluster:
+        remote = runner.invoke(app, [*args, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "dask")])
+    assert local.exit_code == remote.exit_code == 1, remote.output
+    assert (tmp_path / "local" / "robust.csv").read_bytes() == (tmp_path / "dask" / "robust.csv").read_bytes()
+    sl, sd = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("local", "dask"))
+    for s in (sl, sd):
+        s.pop("wall_s"), s.pop("trial_s_mean")
+    assert sl == sd and sl["trials"] == 6

@@ -34,7 +34,8 @@ def robust(
     `uncertainty`, plans with the task as written and measures the plan's execution against that truth (the
     RCM error at the true trocar). A trial succeeds when the plan is feasible and its errors are within
     `run.limits` accept_tip_error_m / accept_rcm_error_m. DIR gets robust.csv (a row per trial), summary.json
-    (success probability, Wilson 95 % interval, quantiles, Spearman sensitivities). Exit 0 when
+    (success probability, Wilson 95 % interval, quantiles, Spearman sensitivities) and robust.png (the
+    distributions against the acceptance limits, and the sensitivities as a tornado chart). Exit 0 when
     the interval's lower bound is at least acceptance.min_success, 1 below, 2 on bad input.
 
     Example: suture robust three-throw --command plan --trials 500
@@ -75,6 +76,10 @@ def robust(
     from ..files.writers import write_summary
 
     write_summary(folder / "summary.json", summary)
+    from ..figures.robust import robust_figure
+    from ..robust.robust_files import error_columns
+
+    robust_figure(folder / "robust.png", error_columns(result), summary)
     for category, message in sorted(first.items()):
         typer.echo(f"{summary['failure_categories'][category]} trial(s) failed ({category}), e.g. {message}")
     low, high = summary["success_ci95"]

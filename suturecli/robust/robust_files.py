@@ -15,6 +15,9 @@ from .trials import RobustResult, Trial
 ERRORS = ("tip_error_max_m", "rcm_error_max_m", "entry_error_m", "exit_error_m", "bite_depth_m",
           "needle_force_max_n", "tissue_swept_area_m2")
 SENSITIVITY_OF = ("tip_error_max_m", "rcm_error_max_m")  # what the Spearman sensitivities are against
+# The exact value of each drawn quantity (0 for the others): an error grows with the size of a deviation in
+# either direction, so the sensitivities rank |drawn - exact| (a signed offset would correlate ~0, eq. R6).
+EXACT = {"mass_scale": 1.0, "needle_radius_scale": 1.0}
 
 
 def csv_columns() -> list[str]:
@@ -49,7 +52,7 @@ def robust_summary(result: RobustResult) -> dict[str, Any]:
     n, ok = len(trials), sum(t.success for t in trials)
     low, high = wilson_interval(ok, n)
     errors = error_columns(result)
-    drawn = {k: np.array([t.truth[k] for t in trials]) for k in drawn_keys()}
+    drawn = {k: np.abs(np.array([t.truth[k] for t in trials]) - EXACT.get(k, 0.0)) for k in drawn_keys()}
     categories: dict[str, int] = {}
     for t in trials:
         if not t.success:
@@ -72,6 +75,7 @@ def robust_summary(result: RobustResult) -> dict[str, Any]:
                    "accept_rcm_error_m": task.run.limits.accept_rcm_error_m},
         "uncertainty": result.uncertainty.model_dump(),
         "quantiles": {key: quantiles(v) for key, v in errors.items()},
+        "sensitivity_of": "Spearman rho of |drawn value - exact value| with each error",
         "sensitivity": sensitivity(drawn, {key: errors[key] for key in SENSITIVITY_OF}),
         "wall_s": result.wall_s,
         "trial_s_mean": float(np.mean([t.wall_s for t in trials])),
