@@ -131,6 +131,7 @@ def test_cli_files_exit_codes_and_determinism(tmp_path: Path) -> None:
     assert [int(r["trial"]) for r in rows] == list(range(8)) and all(r["success"] == "1" for r in rows)
     assert sa["successes"] == 8 and sa["success_ci95"] == list(wilson_interval(8, 8))
     assert sa["sensitivity"][0]["value"].startswith("trocar_d")
+    assert (tmp_path / "a" / "robust.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     low = runner.invoke(app, ["robust", str(strict), *args, "--out", str(tmp_path / "c")])
     assert low.exit_code == 1 and "acceptance.min_success" in low.output
 
