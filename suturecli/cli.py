@@ -14,6 +14,7 @@ from .commands import emulate as emulate_cmd
 from .commands import export as export_cmd
 from .commands import plan as plan_cmd
 from .commands import ports as ports_cmd
+from .commands import robust as robust_cmd
 from .commands import run as run_cmd
 from .commands import sim as sim_cmd
 from .commands import task_tools
@@ -50,7 +51,8 @@ for name, func in (("plan", plan_cmd.plan), ("sim", sim_cmd.sim), ("run", run_cm
                    ("tasks", task_tools.tasks), ("init", task_tools.init), ("schema", task_tools.schema),
                    ("emulate", emulate_cmd.emulate), ("batch", batch_cmd.batch),
                    ("ports", ports_cmd.ports), ("commission", commission_cmd.commission), ("view", view_cmd.view),
-                   ("export", export_cmd.export)):
+                   ("export", export_cmd.export),
+                   ("robust", robust_cmd.robust)):
     app.command(name, cls=SutureCommand)(func)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 

@@ -17,6 +17,7 @@ from .limit_ranges import described, range_checker
 from .resources import DEFAULT_ROBOT
 from .sweep_model import Sweep
 from .tissue_params import TissueModel
+from .uncertainty import Uncertainty
 from .validation import Real, Vec3
 
 
@@ -97,6 +98,10 @@ class Acceptance(_Section):
     min_chord_m: Real = Field(default=0.002, ge=0.0, le=0.1,
                               description=described("acceptance.min_chord_m",
                                                     "shortest throw: |entry - exit| below this is refused [m]"))
+
+    min_success: Real = Field(default=0.95, ge=0.0, le=1.0,
+                              description="`suture robust` exits 0 when the success interval's lower bound is at "
+                              "least this")
 
     _plausible = field_validator("*")(range_checker("acceptance"))
 
@@ -279,6 +284,8 @@ class Task(_Section):
     run: Run = Run()
     environment: Environment = Field(default_factory=Environment,
                                      description="the table, the patient and the obstacles (collision checks)")
+    uncertainty: Uncertainty = Field(default_factory=Uncertainty,
+                                     description="what the truth may differ by (`suture robust`)")
     sweep: Sweep | None = Field(default=None, description="variants for `suture batch` (others ignore it)")
 
 
