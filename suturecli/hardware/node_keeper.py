@@ -36,7 +36,9 @@ class KeeperBreach(Exception):
 
 def node_breach(listen: TmListenClient, entries: int, silence_s: float) -> Breach | None:
     """What the listen node tells after a poll: left (TMSTA 00 false), re-entered (an entry message since
-    `entries`), or silent for more than silence_s since a packet went unanswered."""
+    `entries`), or silent for more than silence_s since a packet went unanswered. What has arrived is read
+    first: a reply that came while this PC was stalled is not the robot's silence."""
+    listen.poll(0.0)
     for answer in listen.take_status():
         if answer.startswith("00,false"):
             return Breach("project_stopped", f"robot left its listen node ({listen.endpoint} TMSTA 00 false)")
@@ -132,7 +134,6 @@ class NodeKeeper:
             self.listen.keep_fed(HEARTBEAT_S, self.tmsta_counts)
             if not self._watch:
                 return
-            self.listen.poll(0.0)
             breach = node_breach(self.listen, self.entries, self.silence_s)
             if breach is None and self.state is not None:
                 breach = Supervisor.status_breach(self.state.read_status())

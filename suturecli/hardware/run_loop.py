@@ -127,7 +127,8 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     age = t_read - run.last_change
     track = tracker.residual if tracker is not None else 0.0
     fb = Feedback(tip_err, rcm, age, status, servo.faults, in_body, track,
-                  *((t_read, s, tuple(q)) if tracker is not None else ()))  # per-joint check on the path
+                  *((t_read, s, tuple(q)) if tracker is not None else (None, None, None)),  # per-joint check on the path
+                  servo_held=servo.watchdog_held)
     phase = "approach" if approach else phase_at(run.plan, s)
     run.log.write([t_read, phase, s, *q, *tip, tip_err, rcm, age, status.error, status.estop, any(servo.faults),
                    in_body, track])

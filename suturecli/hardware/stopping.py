@@ -54,14 +54,17 @@ def stop_scripts(settings: CommissionedSettings) -> list[str]:
 
 def emergency_stop(links: Links, settings: CommissionedSettings, reply_timeout_s: float,
                    pvt_open: bool = False) -> list[str]:
-    """Stop the arm and hold the servos by every path needed; return what was done (never raises)."""
+    """Stop the arm and hold the servos by every path needed; return what was done (never raises).
+
+    A connection that is gone (a dropped link, not a refusal) is tried once more on a new socket before the
+    deadline counts against it: the listen node may still take the stop, and the coil cannot be undone.
+    """
     scripts = stop_scripts(settings)
     t0 = time.monotonic()
-    listen = links.listen
-    sids = [listen.start_stop(s) if listen is not None else None for s in scripts]
+    stops = _Stops(links.listen, scripts)
     held = _hold_servos(links)
-    rest, answers = _await_rest(links, sids, t0, t0 + reply_timeout_s)
-    notes = [f"{s}: {a}" for s, a in zip(scripts, answers)]
+    rest, answers, notes = _await_rest(links, stops, t0, t0 + reply_timeout_s)
+    notes += [f"{s}: {a}" for s, a in zip(scripts, answers)]
     if rest is not None:
         notes.append(f"arm at rest {rest * 1e3:.0f} ms after the stop (Modbus joints)")
     elif "ok" in answers and not _modbus_alive(links):
@@ -72,30 +75,83 @@ def emergency_stop(links: Links, settings: CommissionedSettings, reply_timeout_s
                      else "arm motion unreadable and no stop accepted")
         notes.append(_coil_stop(links))  # the sure stop first: the arm is already moving past its deadline
         notes += _stop_on_fresh_socket(links, scripts)
-    elif pvt_open and listen is not None:
+    elif pvt_open and stops.listen is not None:
         # PVT mode may survive the stop; the next run (`--recover`) must find the node out of it.
-        notes.append(f"{PVT_EXIT}: {listen.send_stop(0.05, PVT_EXIT)}")
+        notes.append(f"{PVT_EXIT}: {stops.listen.send_stop(0.05, PVT_EXIT)}")
+    stops.close()
     notes.append(held)
     return notes
 
 
-def _await_rest(links: Links, sids: list[str | None], t_stop: float,
-                deadline: float) -> tuple[float | None, list[str]]:
+class _Stops:
+    """The stop scripts in flight on one listen connection: the run's, or a new one once that is lost."""
+
+    def __init__(self, listen: TmListenClient | None, scripts: list[str]) -> None:
+        self.scripts, self.listen, self.fresh = scripts, listen, False
+        self.sids = [listen.start_stop(s) if listen is not None else None for s in scripts]
+        self.answers = ["none" if sid is None else "pending" for sid in self.sids]
+
+    def collect(self) -> None:
+        if self.listen is None or "pending" not in self.answers:
+            return
+        try:
+            self.listen.poll(0.0)
+        except ListenNodeLeft:  # CPERR F1: the node takes no script at all
+            self.answers = ["refused" if a == "pending" else a for a in self.answers]
+            return
+        except HardwareError:  # the connection is gone: nothing pending will be answered on it
+            self.answers = ["none" if a == "pending" else a for a in self.answers]
+            return
+        for i, sid in enumerate(self.sids):
+            if self.answers[i] == "pending":
+                reply = self.listen.await_stop(sid, 0.0)
+                self.answers[i] = "pending" if reply == "none" else reply
+
+    def lost(self) -> bool:
+        """Every stop unanswered because the connection went (not refused), and no new one tried yet."""
+        return not self.fresh and all(a == "none" for a in self.answers)
+
+    def renew(self, links: Links) -> str:
+        """Send the stops again on a new connection to the listen node (once)."""
+        self.fresh = True
+        fresh = TmListenClient(links.ep.host, links.ep.tm_port, timeout_s=0.3)
+        try:
+            fresh.connect(check_listen=False)
+        except HardwareError as exc:
+            return f"new listen connection failed: {exc}"
+        self.listen = fresh
+        self.sids = [fresh.start_stop(s) for s in self.scripts]
+        self.answers = ["none" if sid is None else "pending" for sid in self.sids]
+        return "the run's listen connection was lost: the stop sent again on a new one"
+
+    def close(self) -> None:
+        if self.fresh and self.listen is not None:
+            self.listen.close()
+
+    def final(self) -> list[str]:
+        return [a if a != "pending" else "none" for a in self.answers]
+
+
+def _await_rest(links: Links, stops: _Stops, t_stop: float,
+                deadline: float) -> tuple[float | None, list[str], list[str]]:
     """Read the arm's joints until they rest (every joint slower than REST_RAD_S over REST_WINDOW_S) or the
     deadline, or until every stop script was refused while the arm moves; collect the stop replies meanwhile.
-    Returns (seconds from t_stop to the start of the resting window, None if not at rest) and the answers
-    ('ok', 'error', 'refused', 'none')."""
-    listen = links.listen
-    answers = ["none" if sid is None else "pending" for sid in sids]
+    Returns (seconds from t_stop to the start of the resting window, None if not at rest), the answers
+    ('ok', 'error', 'refused', 'none') and notes on links renewed."""
+    notes: list[str] = []
     reads: list[tuple[float, np.ndarray]] = []  # (time, q1..q6 [rad]) of every read
-    moving = False
+    moving, state_renewed = False, False
     while True:
-        answers = _collect(listen, sids, answers)
+        stops.collect()
+        if stops.lost():
+            notes.append(stops.renew(links))
+            continue
         now = time.monotonic()
-        try:
-            q = links.state.read_joints_rad() if links.state is not None else None
-        except HardwareError:
-            q = None
+        q = _read_joints(links)
+        if q is None and not state_renewed:  # the Modbus link may be gone, not the robot: one new connection
+            state_renewed = True
+            notes.append(_renew_state(links))
+            q = _read_joints(links)
         if q is not None:
             reads.append((now, q))
             old = [(t, v) for t, v in reads if now - t >= REST_WINDOW_S]
@@ -103,30 +159,33 @@ def _await_rest(links: Links, sids: list[str | None], t_stop: float,
                 t_old, q_old = old[-1]
                 speed = float(np.max(np.abs(q - q_old))) / (now - t_old)
                 if speed < REST_RAD_S:
-                    return t_old - t_stop, [a if a != "pending" else "none" for a in answers]
+                    return t_old - t_stop, stops.final(), notes
                 moving = True
-        refused = all(a in ("error", "refused", "none") for a in answers)
+        refused = all(a in ("error", "refused", "none") for a in stops.answers)
         # Refused everywhere and seen moving (or unreadable): nothing will stop it but the coil; do not wait.
         if now >= deadline or (refused and (moving or q is None)):
-            return None, [a if a != "pending" else "none" for a in answers]
+            return None, stops.final(), notes
         time.sleep(READ_PERIOD_S)
 
 
-def _collect(listen: TmListenClient | None, sids: list[str | None], answers: list[str]) -> list[str]:
-    if listen is None or "pending" not in answers:
-        return answers
+def _read_joints(links: Links) -> np.ndarray | None:
     try:
-        listen.poll(0.0)
-    except ListenNodeLeft:  # CPERR F1: the node takes no script at all
-        return ["refused" if a == "pending" else a for a in answers]
+        return links.state.read_joints_rad() if links.state is not None else None
     except HardwareError:
-        return ["none" if a == "pending" else a for a in answers]
-    out = list(answers)
-    for i, sid in enumerate(sids):
-        if out[i] == "pending":
-            reply = listen.await_stop(sid, 0.0)
-            out[i] = "pending" if reply == "none" else reply
-    return out
+        return None
+
+
+def _renew_state(links: Links) -> str:
+    """Replace the run's TM Modbus link by a new connection (the old one failed a read)."""
+    try:
+        fresh = TmStateClient(links.ep.host, links.ep.modbus_port, unit=links.tm_unit, timeout_s=0.3)
+        fresh.connect()
+    except HardwareError as exc:
+        return f"new TM Modbus connection failed: {exc}"
+    if links.state is not None:
+        links.state.close()
+    links.state = fresh
+    return "the run's TM Modbus link failed a read: a new connection reads the arm"
 
 
 def _modbus_alive(links: Links) -> bool:

@@ -47,6 +47,7 @@ class Feedback(NamedTuple):
     t_s: float | None = None  # time of the read [s] (None: no per-joint check)
     plan_s: float | None = None  # plan time of the measured joints [s]
     q: tuple[float, ...] | None = None  # measured joints q1..q8 [rad]
+    servo_held: tuple[bool, bool, bool, bool] = (False, False, False, False)  # a drive's command watchdog ran out
 
 
 class JointFollow:
@@ -76,7 +77,9 @@ class JointFollow:
         meas = (q - q0)[:FOLLOW_JOINTS]
         moved = np.abs(cmd) > FOLLOW_MIN_RAD
         followed = meas * np.sign(cmd) / np.where(moved, np.abs(cmd), 1.0)  # fraction of its command (moved ones)
-        stuck = moved & (followed < FOLLOW_RATIO)
+        # Stuck: barely moved. A joint thrown far the other way was pushed (a collision, a bump), which the RCM
+        # and tip limits judge; naming it stuck would send the operator to the wrong joint's drive.
+        stuck = moved & (np.abs(followed) < FOLLOW_RATIO)
         if not stuck.any() or not (moved & (followed >= FOLLOW_OK)).any():
             return None
         j = int(np.argmax(np.where(stuck, np.abs(cmd), 0.0)))
@@ -104,6 +107,18 @@ class Supervisor:
         """A normal run's limits are fixed (RecoverySupervisor tightens them)."""
 
     @staticmethod
+    def watchdog_breach(fb: Feedback) -> Breach | None:
+        """A drive whose command watchdog ran out holds its disc: the wrist no longer follows, so stop now
+        rather than when the tip error it causes reaches its limit."""
+        held = [i for i, h in enumerate(fb.servo_held) if h]
+        if not held:
+            return None
+        from .servo import DISC_NAMES
+
+        return Breach("servo_fault", "servo watchdog holds " + ", ".join(DISC_NAMES[i] for i in held) + ": this PC "
+                                     "sent it no target within its watchdog time (the control PC stalled)")
+
+    @staticmethod
     def status_breach(st: TmStatus) -> Breach | None:
         """What the robot's own status reports, in order of precedence: E-stop, an error, the project stopped."""
         if st.estop:
@@ -129,6 +144,9 @@ class Supervisor:
             from .servo import DISC_NAMES
 
             return Breach("servo_fault", "servo fault on " + ", ".join(DISC_NAMES[i] for i in bad))
+        held = self.watchdog_breach(fb)  # the wrist stopped: its tip error is the consequence, named after this
+        if held is not None:
+            return held
         if on_path and fb.feedback_age_s > lim.feedback_age_s:
             return Breach(
                 "feedback_stale",

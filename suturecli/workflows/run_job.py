@@ -201,8 +201,14 @@ def _execute_run(task_path: Path, robot: str, tm_port: int | None, modbus_port: 
     check_servo_spec(ep.servo)
     supervisor = None
     where = None
-    if not commissioned_settings(tm).commissioned:
+    settings = commissioned_settings(tm)
+    if not settings.commissioned:
         say(not_commissioned_note())
+    elif not settings.ok:  # commissioning measured that the dead man cannot stop this arm: never move it
+        raise HardwareError(
+            f"robot file {plan.robot.yaml_path}: tm.commissioned ({settings.date}) found no dead-man stop on this "
+            f"controller (leaving the listen node does not stop queued motion, or it has no data timeout); "
+            f"nothing was moved: set the Listen node's data timeout and fail path, then `suture commission` again")
     if recover:
         recovered = recovery_from_pose(plan, ep)
         if recovered is None:

@@ -51,7 +51,7 @@ def test_a_stuck_joint_stops_the_run_before_the_shaft_is_1_mm_off(default_plan, 
         ep = Endpoints("127.0.0.1", emu.tm_port, emu.modbus_port, f"127.0.0.1:{emu.servo_port}")
         with RowWriter(tmp_path / "run.csv", LOG_HEADER) as log:
             out = execute(plan, build_program(plan), ep, log, lambda text: True)
-    assert not out.completed and out.breach.cause in ("rcm", "tracking", "tip")
+    assert not out.completed and out.breach.cause == "joint_stuck", out.breach  # named first (issue 21)
     t, q = read_record(tmp_path / "record.csv")
     kin, monitor = Kinematics(plan.robot), BodyMonitor(plan.loaded.task)
     worst = max(pose_rcm_error(p, plan.trocar) for p in map(kin.pose, q[t >= at - 0.5]) if monitor.in_body(p))
@@ -71,7 +71,7 @@ class _StallingLog(RowWriter):
 
 
 def test_a_slow_control_pc_stops_the_run_before_the_queue_runs_dry(default_plan, tmp_path):
-    """A 0.25 s stall of the control PC (data timeout off): the run stops deliberately, the arm never runs dry."""
+    """A 0.25 s stall of the control PC (data timeout off): the run stops on the held wrist, the arm never runs dry."""
     plan = default_plan
     with Emulator(plan.robot, record=tmp_path / "record.csv", listen_data_timeout_s=0.0) as emu:
         emu.set_joints_rad(plan.q[0])
@@ -79,8 +79,10 @@ def test_a_slow_control_pc_stops_the_run_before_the_queue_runs_dry(default_plan,
         with _StallingLog(tmp_path / "run.csv", LOG_HEADER) as log:
             out = execute(plan, build_program(plan), ep, log, lambda text: True)
         events = [e for _, e in emu.events]
-    assert out.breach is not None and out.breach.cause == "stream", out.breach
-    assert "fell behind" in out.breach.detail
+    # The stall outlasts the drives' 0.1 s watchdog but not the 0.4 s look-ahead: the held wrist is the first
+    # cause (the stream would be next, its tip error after).
+    assert out.breach is not None and out.breach.cause == "servo_fault", out.breach
+    assert "servo watchdog holds" in out.breach.detail and "stalled" in out.breach.detail
     assert not any(e.startswith("queue dry") for e in events)  # stopped while motion was still queued
 
 

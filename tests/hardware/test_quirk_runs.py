@@ -105,7 +105,10 @@ def test_default_run_completes_against_an_emulator_at_4x(robot, tmp_path):
     finally:
         emu.terminate()
         emu.wait(10)
-    assert p.returncode == 0, p.stderr
+    # Served to the end (the claim: no data timeout or watchdog ends it). The wrist still follows at this PC's
+    # loop rate while the arm plays 4x, so its tracking error is ~4x the speed-1 one: the acceptance limits may
+    # fail the run (exit 1, said in one line), a safety stop (exit 3) may not.
+    assert p.returncode == 0 or (p.returncode == 1 and "outside acceptance limits" in p.stderr), p.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["completed"] is True
+    assert summary["completed"] is True and summary["stop_cause"] is None
     assert wall < 42.35 / 2  # the 42 s sequence ran faster than half speed (4x motion)

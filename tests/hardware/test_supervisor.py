@@ -38,6 +38,7 @@ def _fb(**kw) -> Feedback:
         (_fb(status=TmStatus(True, True, False, 0x1001)), "robot_error"),
         (_fb(status=TmStatus(False, False, False, 0)), "project_stopped"),
         (_fb(servo_faults=(False, True, False, False)), "servo_fault"),
+        (_fb(servo_held=(True, False, False, False), tip_error_m=3e-3), "servo_fault"),  # a held wrist first
         (_fb(feedback_age_s=0.2), "feedback_stale"),
         (_fb(rcm_error_m=3e-3), "rcm"),
         (_fb(tip_error_m=3e-3), "tip"),
@@ -310,6 +311,9 @@ def test_joint_follow_rule_on_synthetic_motion():
     first = next(b for b in found if b is not None)
     assert first.cause == "joint_stuck" and first.detail.startswith("joint_2 stopped following its command")
     assert "commanded 2.86 deg/s, measured 0.00" in first.detail
+    pushed = JointFollow(t, q)  # joint_2 thrown 20 mrad back (a bump): not stuck, the RCM and tip limits judge it
+    assert all(pushed.check(s, s, np.array([q[k, 0], q[k, 1] - (0.02 if s > 0.2 else 0.0), *q[k, 2:]])) is None
+               for s, k in zip(times, rows))
 
 
 def test_a_recovery_starts_from_the_measured_error_and_tightens_to_the_run_limits():
