@@ -181,8 +181,7 @@ def _drive(run: RunState, speed_fraction: float, route: Route, keeper: NodeKeepe
     completed, breach = False, None
     try:
         links.servo.write_watchdog_s(links.servo_cfg.watchdog_s)  # the drives hold if this PC goes silent
-        run.disc_target = links.servo.read_state().discs_rad.astype(float)  # hold where they are until told
-        links.servo.write_targets(run.disc_target)
+        run.command_discs(links.servo.read_state().discs_rad.astype(float))  # hold where they are until told
         links.servo.enable(True)
         breach = approach(run, speed_fraction, route)
         if breach is None:

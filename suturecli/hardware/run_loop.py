@@ -70,9 +70,24 @@ class RunState:
     keeper: Any = None  # the NodeKeeper feeding the node between the loops
     last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
     disc_target: np.ndarray | None = None  # last disc command: re-sent while waiting, so the drives' watchdog never trips
+    disc_sent_at: float = -np.inf  # monotonic time of the last disc command
 
     def now(self) -> float:
         return time.monotonic() - self.t0
+
+    def command_discs(self, target: np.ndarray) -> None:
+        """Send the discs their target (and remember it: `feed_drives` sends it again)."""
+        self.links.servo.write_targets(target)
+        self.disc_target, self.disc_sent_at = np.asarray(target, dtype=float), time.monotonic()
+
+    def feed_drives(self) -> None:
+        """Between the loop's Modbus round trips: the last disc target again once a third of the drives' watchdog
+        went by without one. A loaded PC (or a busy host) can take tens of ms per round trip, and a drive whose
+        watchdog ran out holds until it is enabled again; a PC that stops running feeds nothing, so the
+        watchdog still holds the wrist of a dead or stalled control PC."""
+        watchdog_s = self.links.servo_cfg.watchdog_s
+        if self.disc_target is not None and watchdog_s > 0 and time.monotonic() - self.disc_sent_at >= watchdog_s / 3:
+            self.command_discs(self.disc_target)
 
     @contextlib.contextmanager
     def loop_feeds(self) -> Iterator[None]:
@@ -104,8 +119,10 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     regs = links.state.read_joint_registers()
     servo = links.servo.read_state()  # right after the arm: the wrist and the arm read as close in time as possible
     run.feed()  # a loaded PC can take tens of ms per Modbus round trip: feed the node between them
+    run.feed_drives()  # and the drives
     status = links.state.read_status()
     run.feed()
+    run.feed_drives()
     links.listen.poll(0.0)
     if regs != run.last_regs:
         if run.last_regs is not None:
@@ -188,7 +205,7 @@ def _supervised_wait(run: RunState, done: Callable[[], bool], limit_s: float, st
             return breach
         step()
         if run.disc_target is not None:
-            run.links.servo.write_targets(run.disc_target)
+            run.command_discs(run.disc_target)
         if done():
             return None
         if run.now() > deadline:
@@ -287,7 +304,7 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
             return False, breach
         if done:
             run.pvt_open = False
-            links.servo.write_targets(prog.discs[-1])
+            run.command_discs(prog.discs[-1])
             off = float(np.abs(q[:6] - run.plan.q[-1, :6]).max())
             if off > AT_END_RAD:
                 return False, Breach("link", f"robot reports the trajectory done {np.degrees(off):.2f} deg short of its "
@@ -299,7 +316,7 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
         lead = tracker.rate() * (run.now() - t_read + 0.5 * period + lag)
         s_cmd = min(s + lead, streamer.sent_until_s if not streamer.closed else prog.duration_s)
         target = np.array([np.interp(s_cmd, t_plan, prog.discs[:, j]) for j in range(4)])
-        links.servo.write_targets(target)
+        run.command_discs(target)
         run.feed()
         disc_lag.commanded(run.now(), target)
         period = 0.8 * period + 0.2 * (run.now() - t_read)

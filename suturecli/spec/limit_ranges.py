@@ -35,6 +35,7 @@ LIMIT_RANGES: dict[str, Range] = {
     "acceptance.bite_depth_error_m": Range(_TIGHT, 1e-3, "m", "the bite depth is a few millimetres"),
     "acceptance.min_insertion_m": Range(0.0, 0.3, "m", "the instrument is 0.4 m long"),
     "acceptance.min_chord_m": Range(0.0, 0.05, "m", "a throw spans millimetres"),
+    "acceptance.min_success": Range(0.0, 1.0, "", "a probability (`suture robust`); 95 is a percentage: 0.95"),
     "sim.acceptance.tip_error_m": Range(_TIGHT, 5e-3, "m", "a simulated tip millimetres off fails the stitch"),
     "sim.acceptance.rcm_error_m": Range(_TIGHT, 5e-3, "m", "as sim.acceptance.tip_error_m"),
     "sweep.parameters.tissue_tilt_x_deg": Range(-80.0, 80.0, "deg", "the needle must reach the tilted surface"),

@@ -100,8 +100,9 @@ class Acceptance(_Section):
                                                     "shortest throw: |entry - exit| below this is refused [m]"))
 
     min_success: Real = Field(default=0.95, ge=0.0, le=1.0,
-                              description="`suture robust` exits 0 when the success interval's lower bound is at "
-                              "least this")
+                              description=described("acceptance.min_success",
+                                                    "`suture robust` exits 0 when the success interval's lower "
+                                                    "bound is at least this"))
 
     _plausible = field_validator("*")(range_checker("acceptance"))
 

@@ -46,3 +46,47 @@ def fast_emulator(robot, **kw):
     from suturecli.emulator.server import Emulator
 
     return Emulator(robot, speed=FAST, **kw)
+
+
+class EmulatorProcess:
+    """`suture emulate` in a process of its own on free 127.0.0.1 ports (a context manager).
+
+    The controller it stands in for has its own CPU: in a process of its own the emulator shares no
+    interpreter (and no GIL) with the test, as `suture run` against a real TM shares none with the robot.
+    Use it where a test needs only the ports and the emulator's --record; `Emulator` where it reads the
+    emulator's state.
+    """
+
+    def __init__(self, *args: str, folder) -> None:
+        self.args, self.folder = args, folder
+        self.tm_port = self.modbus_port = self.servo_port = 0
+
+    def __enter__(self) -> EmulatorProcess:  # noqa: PYI034
+        import os
+        import subprocess
+        import sys
+        from pathlib import Path
+
+        self.log = Path(self.folder) / "emulate.log"
+        exe = str(Path(sys.executable).with_name("suture"))
+        with self.log.open("w") as out:
+            self.proc = subprocess.Popen(
+                [exe, "emulate", "--host", "127.0.0.1", "--tm-port", "0", "--modbus-port", "0", "--servo-port", "0",
+                 *self.args], stdout=out, stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        deadline = time.monotonic() + 60.0
+        while "listen node :" not in self.log.read_text():
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                self.proc.kill()
+                raise AssertionError(f"suture emulate did not serve: {self.log.read_text()}")
+            time.sleep(0.05)
+        line = next(ln for ln in self.log.read_text().splitlines() if "listen node :" in ln)
+        self.tm_port, self.modbus_port, self.servo_port = [int(w.strip(":,")) for w in line.split() if w.startswith(":")][:3]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(30)
+        except Exception:
+            self.proc.kill()
+            raise

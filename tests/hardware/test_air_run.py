@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 from body_rule import check_task_motion
-from emulator_helpers import fast_emulator
+from emulator_helpers import FAST, EmulatorProcess, fast_emulator
 from typer.testing import CliRunner
 
 from suturecli.cli import app
@@ -65,7 +65,7 @@ def _outside_real_body(robot, task_path: Path, rec: Path) -> None:
 def test_air_run_completes_above_the_patient_at_half_speed(robot, low_task_path, fast_plan, tmp_path):
     """Exit 0; every executed sample outside the real body; the summary says it was an air run; half speed."""
     rec = tmp_path / "rec.csv"
-    with fast_emulator(robot, record=rec) as emu:
+    with EmulatorProcess("--speed", str(FAST), "--record", str(rec), folder=tmp_path) as emu:
         result = _cli(emu, tmp_path / "out", low_task_path, "--air-offset", OFFSET)
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -75,8 +75,9 @@ def test_air_run_completes_above_the_patient_at_half_speed(robot, low_task_path,
     log = np.genfromtxt(tmp_path / "out" / "run.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
     throw = log["phase"] == "suture"
     planned = fast_plan.t[fast_plan.phase == SUTURE]
-    # the throws take twice the task's time (durations / 0.5); the lowered task times its throw as the default
-    assert log["t_s"][throw].ptp() == pytest.approx(2.0 * planned.ptp(), rel=0.05)
+    # the throws take twice the task's time (durations / 0.5; the lowered task times its throw as the default),
+    # played FAST x by the emulator: t_s is wall-clock time
+    assert np.ptp(log["t_s"][throw]) == pytest.approx(2.0 * np.ptp(planned) / FAST, rel=0.05)
 
 
 @pytest.mark.realtime

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from body_rule import assert_body_rule, check_task_motion
-from emulator_helpers import fast_emulator
+from emulator_helpers import FAST, EmulatorProcess, fast_emulator
 from typer.testing import CliRunner
 
 from suturecli.cli import app
@@ -60,7 +60,7 @@ def test_run_from_the_emulators_home_pose_never_breaches_the_wall(robot, fast_pl
     """From the home pose (arm upright) the run docks, sutures and retracts: exit 0, the record keeps the rule."""
     default_plan = fast_plan
     rec = tmp_path / "rec.csv"
-    with fast_emulator(robot, record=rec) as emu:
+    with EmulatorProcess("--speed", str(FAST), "--record", str(rec), folder=tmp_path) as emu:
         result = _cli(emu, tmp_path / "out", fast_task_path)
     assert result.returncode == 0, result.stdout + result.stderr
     report = _record(rec, default_plan)

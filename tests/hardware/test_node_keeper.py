@@ -56,12 +56,11 @@ def test_feeding_keeps_the_node_in_while_the_run_thread_is_busy(live):
 def _blocked_until_breach(keeper, trigger, emu) -> tuple[str, float]:
     """Block the run's thread in a sleep (as in the prompt) while `trigger(emu)` fires after 0.3 s; return the
     breach's cause and the seconds from the trigger to the KeeperBreach."""
-    with pytest.raises(KeeperBreach):
-        with keeper.watching():
-            time.sleep(0.3)
-            t_event = time.monotonic()
-            trigger(emu)
-            time.sleep(5.0)  # interrupted by the keeper
+    with pytest.raises(KeeperBreach), keeper.watching():
+        time.sleep(0.3)
+        t_event = time.monotonic()
+        trigger(emu)
+        time.sleep(5.0)  # interrupted by the keeper
     return keeper.breach.cause, time.monotonic() - t_event
 
 

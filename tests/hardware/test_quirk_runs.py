@@ -13,11 +13,12 @@ import time
 from pathlib import Path
 
 import pytest
+from emulator_helpers import EmulatorProcess
 
 from suturecli.emulator.server import Emulator
 
 
-def run(emu: Emulator, out: Path, task: str = "single-stitch") -> subprocess.CompletedProcess:
+def run(emu: Emulator | EmulatorProcess, out: Path, task: str = "single-stitch") -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "suturecli", "run", task, "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port),
          "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes", "--out", str(out)],
@@ -50,11 +51,11 @@ SAFE_BY_DEFAULT = ["status-no-keepalive", "stop0-current-packet", "no-tag-push",
 @pytest.mark.parametrize("quirk", SAFE_BY_DEFAULT)
 def test_default_run_completes_on_a_quirk_its_defaults_are_safe_on(robot, tmp_path, quirk):
     """Not commissioned, the run says so, completes (exit 0) and records commissioned: false."""
-    with Emulator(robot, quirks=[quirk]) as emu:
-        p = run(emu, tmp_path)
+    with EmulatorProcess("--quirk", quirk, folder=tmp_path) as emu:
+        p = run(emu, tmp_path / "out")
     assert p.returncode == 0, p.stderr
     assert "not commissioned" in p.stdout + p.stderr
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["completed"] is True and summary["commissioned"] is False
 
 
