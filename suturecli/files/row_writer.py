@@ -102,8 +102,8 @@ class RowWriter:
         self._fd = os.open(self.path, flags, 0o666)
         if self._append:
             _drop_cut_line(self._fd, self.path)
-        else:
-            self._queue.append(self._header + "\n")
+        else:  # the header at once: from its opening on the file says what its columns are
+            os.write(self._fd, (self._header + "\n").encode("utf-8"))
         self._thread = threading.Thread(target=self._run, name=f"log-{self.path.name}", daemon=True)
         self._thread.start()
 

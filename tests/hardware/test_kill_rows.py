@@ -24,5 +24,7 @@ def test_kill_9_mid_throw_loses_at_most_50_ms_and_tears_no_line(default_plan, tm
                 "--modbus-port", str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes"]
         left = log_kill_trial(args, tmp_path / "out", at)
     assert left.torn == 0
-    assert left.rows > 1000  # the approach and the throw up to the kill
+    # the rows from the start of the path up to the kill are there: at least half as many as the loop's median
+    # period gives (stalls stretch some periods; the loop rate is the host's, not this test's claim)
+    assert left.rows >= 0.5 * at / left.row_period_s, left
     assert left.lost_s <= 0.05, f"{left.lost_s * 1e3:.0f} ms of rows lost (load {os.getloadavg()[0]:.1f})"

@@ -98,10 +98,22 @@ def test_default_run_completes_against_an_emulator_at_4x(robot, tmp_path):
         line = emu.stdout.readline()  # "emulating ... listen node :P, Modbus :P, servos :P (speed 4x, ...)"
         ports = [int(w.strip(":,")) for w in line.split() if w.startswith(":")]
         assert len(ports) == 3 and "speed 4x" in line, line
+        # The look-ahead is plan time: at 4x the default 0.4 s is 0.1 s of wall-clock queue, one slow loop cycle
+        # on a busy host. Scaled by 4 it keeps its wall-time meaning, as the FAST tests do (see the note in
+        # tests/hardware/emulator_helpers.py); the robot file is the default one.
+        import yaml
+
+        from suturecli.spec.resources import default_task_path
+        from suturecli.spec.task import Run
+
+        data = yaml.safe_load(default_task_path().read_text())
+        data.setdefault("run", {})["lookahead_s"] = Run().lookahead_s * 4
+        task = tmp_path / "single-stitch.yaml"
+        task.write_text(yaml.safe_dump(data))
         t0 = time.monotonic()
-        p = subprocess.run([exe, "run", "single-stitch", "--robot", "127.0.0.1", "--tm-port", str(ports[0]),
+        p = subprocess.run([exe, "run", str(task), "--robot", "127.0.0.1", "--tm-port", str(ports[0]),
                             "--modbus-port", str(ports[1]), "--servo", f"127.0.0.1:{ports[2]}", "--yes",
-                            "--out", str(tmp_path)], check=False, capture_output=True, text=True, timeout=600)
+                            "--out", str(tmp_path / "out")], check=False, capture_output=True, text=True, timeout=600)
         wall = time.monotonic() - t0
     finally:
         emu.terminate()
@@ -110,6 +122,6 @@ def test_default_run_completes_against_an_emulator_at_4x(robot, tmp_path):
     # loop rate while the arm plays 4x, so its tracking error is ~4x the speed-1 one: the acceptance limits may
     # fail the run (exit 1, said in one line), a safety stop (exit 3) may not.
     assert p.returncode == 0 or (p.returncode == 1 and "outside acceptance limits" in p.stderr), p.stderr
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["completed"] is True and summary["stop_cause"] is None
     assert wall < 42.35 / 2  # the 42 s sequence ran faster than half speed (4x motion)
