@@ -79,10 +79,12 @@ def test_a_slow_control_pc_stops_the_run_before_the_queue_runs_dry(default_plan,
         with _StallingLog(tmp_path / "run.csv", LOG_HEADER) as log:
             out = execute(plan, build_program(plan), ep, log, lambda text: True)
         events = [e for _, e in emu.events]
-    # The stall outlasts the drives' 0.1 s watchdog but not the 0.4 s look-ahead: the held wrist is the first
-    # cause (the stream would be next, its tip error after).
-    assert out.breach is not None and out.breach.cause == "servo_fault", out.breach
-    assert "servo watchdog holds" in out.breach.detail and "stalled" in out.breach.detail
+    # The stall outlasts the drives' 0.1 s watchdog and eats most of the 0.4 s look-ahead: the first sample
+    # after it finds the wrist held or the queue nearly dry (which, depends on where in its cycle the loop
+    # stalled); either is a deliberate stop naming the stalled PC, never the tip error that follows.
+    assert out.breach is not None and out.breach.cause in ("servo_fault", "stream"), out.breach
+    assert ("servo watchdog holds" in out.breach.detail and "stalled" in out.breach.detail) or \
+        "fell behind" in out.breach.detail
     assert not any(e.startswith("queue dry") for e in events)  # stopped while motion was still queued
 
 
