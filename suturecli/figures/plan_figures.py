@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -16,10 +18,12 @@ PLAN_FIGURES = ("scene.png", "errors.png", "joints.png", "compensation.png", "se
 
 
 def figure_errors(t: np.ndarray, phase: np.ndarray, tip_err: np.ndarray, rcm_err: np.ndarray, in_body: np.ndarray,
-                  limits: tuple[float, float], title: str, path: Path, t_label: str = "time [s]") -> Path:
+                  limits: tuple[float, float], title: str, path: Path, t_label: str = "time [s]",
+                  decorate: Callable[[list[Any]], None] | None = None) -> Path:
     """Needle-tip and RCM error over time (mm, log), against the acceptance limits (paper Fig. 21/22).
 
-    The RCM error is drawn where the instrument is in the body, the only place it is a constraint."""
+    The RCM error is drawn where the instrument is in the body, the only place it is a constraint.
+    `decorate(axes)` adds to both panels before their legends (a run record's stop and recovery marks)."""
     fig = new_figure((10, 6))
     ax_tip, ax_rcm = fig.subplots(2, 1, sharex=True)
     for ax in (ax_tip, ax_rcm):
@@ -28,6 +32,8 @@ def figure_errors(t: np.ndarray, phase: np.ndarray, tip_err: np.ndarray, rcm_err
     error_panel(ax_rcm, t, rcm_err, limits[1], "RCM error", "C2", shown=in_body)
     ax_rcm.text(0.0, -0.28, "RCM error shown while the instrument is in the body (outside it, it is no constraint)",
                 transform=ax_rcm.transAxes, fontsize=8, color="0.35")
+    if decorate is not None:
+        decorate([ax_tip, ax_rcm])
     ax_rcm.set_xlabel(t_label)
     for ax in (ax_tip, ax_rcm):
         legend_outside(ax)

@@ -51,22 +51,16 @@ def record_figures(name: str, t: np.ndarray, q: np.ndarray, tip_err: np.ndarray,
     """run_joints.png and run_errors.png of a whole run record (a stopped run and its recoveries) over the
     log's time t_s [s], with the stop and each recovery marked."""
     from ..planning.segment import PHASES
-    from .kit import draw_joints, error_panel, legend_outside, new_figure, phase_spans, save
+    from .kit import draw_joints, save
+    from .plan_figures import figure_errors
 
     phase = np.array([PHASES.index(str(p)) if str(p) in PHASES else 0 for p in phase_names])
     fig = draw_joints(t, [("measured", q, {"lw": 1.1, "color": "C0"})], joint_limits.lower, joint_limits.upper,
                       f"run: {name}, measured joints, the stop and the recovery", phase, t_label="run time t_s [s]")
     _mark(list(fig.axes), marks)
     joints = save(fig, folder / "run_joints.png")
-    fig = new_figure((10, 6))
-    ax_tip, ax_rcm = fig.subplots(2, 1, sharex=True)
-    for ax in (ax_tip, ax_rcm):
-        phase_spans(ax, t, phase, label=ax is ax_tip)
-    error_panel(ax_tip, t, tip_err, limits[0], "needle-tip error", "C0")
-    error_panel(ax_rcm, t, rcm_err, limits[1], "RCM error", "C2", shown=in_body)
-    _mark([ax_tip, ax_rcm], marks)
-    ax_rcm.set_xlabel("run time t_s [s]")
-    for ax in (ax_tip, ax_rcm):
-        legend_outside(ax)
-    ax_tip.set_title(f"run: {name}, errors of the measured motion with the stop and the recovery")
-    return [joints, save(fig, folder / "run_errors.png")]
+    errors = figure_errors(t, phase, tip_err, rcm_err, in_body, limits,
+                           f"run: {name}, errors of the measured motion with the stop and the recovery",
+                           folder / "run_errors.png", t_label="run time t_s [s]",
+                           decorate=lambda axes: _mark(axes, marks))
+    return [joints, errors]
