@@ -28,6 +28,7 @@ from .tm_state import TmStateClient
 REST_WINDOW_S = 0.03  # the arm's joints judged over this long
 REST_RAD_S = 2e-3  # every joint slower than this over the window: at rest (a servo's settling tail, encoder noise)
 READ_PERIOD_S = 0.005
+FRESH_TIMEOUT_S = 0.3  # a connection opened during a stop: the stop cannot wait longer on it
 
 
 @contextlib.contextmanager
@@ -114,9 +115,8 @@ class _Stops:
     def renew(self, links: Links) -> str:
         """Send the stops again on a new connection to the listen node (once)."""
         self.fresh = True
-        fresh = TmListenClient(links.ep.host, links.ep.tm_port, timeout_s=0.3)
         try:
-            fresh.connect(check_listen=False)
+            fresh = _fresh_listen(links)
         except HardwareError as exc:
             return f"new listen connection failed: {exc}"
         self.listen = fresh
@@ -178,8 +178,7 @@ def _read_joints(links: Links) -> np.ndarray | None:
 def _renew_state(links: Links) -> str:
     """Replace the run's TM Modbus link by a new connection (the old one failed a read)."""
     try:
-        fresh = TmStateClient(links.ep.host, links.ep.modbus_port, unit=links.tm_unit, timeout_s=0.3)
-        fresh.connect()
+        fresh = _fresh_state(links)
     except HardwareError as exc:
         return f"new TM Modbus connection failed: {exc}"
     if links.state is not None:
@@ -195,15 +194,30 @@ def _modbus_alive(links: Links) -> bool:
         return False
 
 
+def _fresh_listen(links: Links) -> TmListenClient:
+    """A new connection to the listen node, unchecked (a stop goes out whatever the node's state)."""
+    fresh = TmListenClient(links.ep.host, links.ep.tm_port, timeout_s=FRESH_TIMEOUT_S)
+    fresh.connect(check_listen=False)
+    return fresh
+
+
+def _fresh_state(links: Links) -> TmStateClient:
+    """A new TM Modbus connection (the run's failed)."""
+    fresh = TmStateClient(links.ep.host, links.ep.modbus_port, unit=links.tm_unit, timeout_s=FRESH_TIMEOUT_S)
+    fresh.connect()
+    return fresh
+
+
 def _stop_on_fresh_socket(links: Links, scripts: list[str]) -> list[str]:
-    fresh = TmListenClient(links.ep.host, links.ep.tm_port, timeout_s=0.3)
+    fresh: TmListenClient | None = None
     try:
-        fresh.connect(check_listen=False)
+        fresh = _fresh_listen(links)
         return [f"{s} on a new connection: {fresh.send_stop(0.05, s)}" for s in scripts]
     except HardwareError as exc:
         return [f"new listen connection failed: {exc}"]
     finally:
-        fresh.close()
+        if fresh is not None:
+            fresh.close()
 
 
 def _coil_stop(links: Links) -> str:
@@ -213,8 +227,8 @@ def _coil_stop(links: Links) -> str:
         client = links.state
         try:
             if fresh or client is None:
-                client = TmStateClient(links.ep.host, links.ep.modbus_port, unit=links.tm_unit, timeout_s=0.3)
-                client.connect()
+                client = None  # a failed connect must not leave `finally` closing the run's own link
+                client = _fresh_state(links)
             client.stop_project()
             return "Modbus stop coil 7105 written"
         except HardwareError as exc:
