@@ -21,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import errno
+import gc
 import threading
 import time
 from pathlib import Path
@@ -147,6 +148,10 @@ class Emulator(EmulatedController):
             self._loop = None
             self._ready.set()
             return
+        # Everything so far (the robot model, the imports) out of later collections: a full one over that heap
+        # pauses this thread for ~0.2 s (hardware/realtime.py), longer than the watchdog it emulates.
+        gc.collect()
+        gc.freeze()
         self._ready.set()
         try:
             loop.run_forever()

@@ -22,7 +22,7 @@ from .commissioning import commissioned_settings
 from .links import Endpoints, Links
 from .node_keeper import KeeperBreach, NodeKeeper
 from .program import RunProgram
-from .realtime import realtime_priority
+from .realtime import collector_paused, realtime_priority
 from .run_loop import AT_START_RAD, RunState, approach, follow_path, path_streamer
 from .servo import Coupling, ServoClient
 from .stopping import emergency_stop, signals_held
@@ -119,8 +119,9 @@ def execute(
     path_streamer(run, 0)  # run.min_points_per_packet must fit run.lookahead_s: refused before connecting
     keeper: NodeKeeper | None = None
     speed_fraction = min(task_run.speed_fraction_approach, cfg.tm.approach_speed_fraction)
-    # Real-time from the connection on: the keeper thread inherits it, so a loaded PC cannot starve the node.
-    with realtime_priority(task_run.realtime_priority) as scheduling:
+    # Real-time from the connection on: the keeper thread inherits it, so a loaded PC cannot starve the node;
+    # no collector pause either (realtime.py).
+    with realtime_priority(task_run.realtime_priority) as scheduling, collector_paused():
         try:
             links.connect_listen()
             keeper = NodeKeeper(links.listen, settings.tmsta_keeps_node_alive, run.silence_s)

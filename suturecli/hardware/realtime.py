@@ -5,11 +5,20 @@ wrist while the arm plays its queued PVT points: at 1 rad/s of wrist speed a 30 
 tip about 0.3 mm off. Robot drivers of the field ask the OS for a fixed-priority real-time class for
 their control loop for this reason (libfranka's RealtimeConfig, ros2_control's realtime tools); this
 does the same with SCHED_FIFO and says plainly when the OS refuses (no CAP_SYS_NICE or RLIMIT_RTPRIO).
+
+A real-time class does not help against the interpreter's own pauses: CPython's cyclic garbage collector
+walks every tracked object of the heap in a full collection, and a `suture run` process holds ~75 000 of
+them after importing Pinocchio and planning (a full collection took 170-225 ms here, more than the drives'
+0.1 s watchdog). The samples a run keeps make such collections come back every few thousand cycles.
+`collector_paused` takes them out of the loop: the heap is collected and frozen before it, and automatic
+collection is off while it runs (the loop's own garbage goes by reference counting; what cycles it makes
+are collected when it ends).
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 from collections.abc import Iterator
 
@@ -40,3 +49,19 @@ def realtime_priority(priority: int, who: str = "control loop", setting: str = "
     finally:
         with contextlib.suppress(OSError):
             os.sched_setscheduler(0, policy, param)
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Run the block with no cyclic garbage collection: the heap so far collected and frozen out of later
+    collections, automatic collection off until the block ends (then a collection of what it left)."""
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()  # survivors move to the permanent generation: later collections never walk them
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+        gc.collect()

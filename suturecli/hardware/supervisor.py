@@ -17,10 +17,14 @@ from .tm_state import TmStatus
 # motion, a controller slower than the assumed pace) is no stuck joint: every joint lags alike.
 FOLLOW_WINDOW_S = 0.1
 FOLLOW_OK = 0.5
-# 25 um at the 0.5 m lever of joints 2 and 3. Only the arm joints q1..q6: their command is the trajectory the
-# controller executes; the wrist's is what this PC sends in step with the measured arm, so a wrist behind its
-# plan can be a late PC, not a stuck joint (a stuck wrist joint stops the run on the tip limit).
-FOLLOW_MIN_RAD = 5e-5
+# 50 um at the 0.5 m lever of joints 2 and 3: a joint planned to move less over the window is not judged. The
+# arm sets off from rest along a quintic, so in its first tenth of a second a slow joint is planned to move a few
+# tens of urad, which its servo lag swallows (a run was once stopped at plan t = 0.15 s on joint_1 "commanded
+# 0.03 deg/s, measured 0.00"); a joint stuck that slowly moves the shaft by far less than the RCM limit before
+# the window sees more. Only the arm joints q1..q6: their command is the trajectory the controller executes; the
+# wrist's is what this PC sends in step with the measured arm, so a wrist behind its plan can be a late PC, not
+# a stuck joint (a stuck wrist joint stops the run on the tip limit).
+FOLLOW_MIN_RAD = 1e-4
 FOLLOW_JOINTS = 6
 FOLLOW_RATIO = 0.2
 RECOVERY_MARGIN_M = 2e-4  # a recovery's errors may grow this far past the smallest seen so far (README)

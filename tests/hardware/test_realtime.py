@@ -47,3 +47,25 @@ def test_the_emulator_serves_under_fifo_above_the_control_loop_or_says_why_not(r
     with Emulator(robot, arm="ideal", realtime_priority=0) as emu:
         assert os.sched_getscheduler(emu._thread.native_id) != os.SCHED_FIFO
     assert emu.scheduling == "emulator: normal priority (realtime_priority 0)"
+
+
+def test_the_collector_is_paused_in_the_block_and_its_garbage_collected_after():
+    """collector_paused: the heap frozen out of collections and automatic collection off inside; after it
+    collection is on again and the block's reference cycles are gone."""
+    import gc
+    import weakref
+
+    from suturecli.hardware.realtime import collector_paused
+
+    class Node:
+        pass
+
+    assert gc.isenabled()
+    with collector_paused():
+        assert not gc.isenabled() and gc.get_freeze_count() > 0
+        a, b = Node(), Node()
+        a.other, b.other = b, a  # a cycle only the collector frees
+        gone = weakref.ref(a)
+        del a, b
+        assert gone() is not None  # no collection inside the block
+    assert gc.isenabled() and gone() is None

@@ -181,7 +181,11 @@ def test_log_is_on_disk_during_the_run(plan, program, tmp_path):
     seen = []
 
     def watch(_emu) -> None:
-        # sample the file a few times while the run goes on (independent of how fast it starts)
+        # sample the file a few times while the run goes on (independent of how fast it starts: the file is
+        # opened at the first sample, after the connection and the checks)
+        deadline = time.monotonic() + 30.0
+        while not (tmp_path / "run.csv").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
         for _ in range(6):
             seen.append(len((tmp_path / "run.csv").read_text().splitlines()))
             time.sleep(0.1)
@@ -311,6 +315,10 @@ def test_joint_follow_rule_on_synthetic_motion():
     first = next(b for b in found if b is not None)
     assert first.cause == "joint_stuck" and first.detail.startswith("joint_2 stopped following its command")
     assert "commanded 2.86 deg/s, measured 0.00" in first.detail
+    slow = q.copy()
+    slow[:, 0] = 0.52e-3 * t  # joint_1 planned at 0.03 deg/s (52 urad a window, under FOLLOW_MIN_RAD): not judged
+    still = JointFollow(t, slow)
+    assert all(still.check(s, s, np.array([slow[0, 0], *slow[k, 1:]])) is None for s, k in zip(times, rows))
     pushed = JointFollow(t, q)  # joint_2 thrown 20 mrad back (a bump): not stuck, the RCM and tip limits judge it
     assert all(pushed.check(s, s, np.array([q[k, 0], q[k, 1] - (0.02 if s > 0.2 else 0.0), *q[k, 2:]])) is None
                for s, k in zip(times, rows))
