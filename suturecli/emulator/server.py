@@ -149,8 +149,8 @@ class Emulator(EmulatedController):
             self._ready.set()
             return
         # Everything so far (the robot model, the imports) out of later collections: a full one over that heap
-        # pauses this thread for ~0.2 s (hardware/realtime.py), longer than the watchdog it emulates.
-        gc.collect()
+        # pauses this thread for ~0.2 s (hardware/realtime.py), longer than the watchdog it emulates. (No
+        # collection first: in a test's process that would walk the test's whole heap at every start.)
         gc.freeze()
         self._ready.set()
         try:

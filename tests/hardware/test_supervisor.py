@@ -119,16 +119,32 @@ def _stopped_cleanly(emu, record, since: str, bound_s: float, stops: tuple[str, 
     return latency
 
 
-def test_completes_on_the_emulator(plan, program, tmp_path):
+def test_completes_on_the_emulator_with_its_log_on_disk_as_it_goes(plan, program, tmp_path):
     """With no fault the docked run completes, feedback RCM <= 5e-4 m and tip error <= 0.5 mm (ideal arm: the
-    servo arm's accuracy at speed 1 is test_failsafe's)."""
-    out, emu, record = _run(plan, program, tmp_path, arm="ideal")
+    servo arm's accuracy at speed 1 is test_failsafe's); run.csv holds the samples so far while the run is still
+    going (each row flushed as it arrives)."""
+    seen = []
+
+    def watch(_emu) -> None:
+        # sample the file a few times while the run goes on (independent of how fast it starts: the file is
+        # opened at the first sample, after the connection and the checks)
+        deadline = time.monotonic() + 30.0
+        while not (tmp_path / "run.csv").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        for _ in range(6):
+            seen.append(len((tmp_path / "run.csv").read_text().splitlines()))
+            time.sleep(0.1)
+
+    out, emu, record = _run(plan, program, tmp_path, during=watch, arm="ideal")
     assert out.completed and out.breach is None
     assert [k for _, k in emu.motion.started] == ["pvt"] and not any(e.startswith("stop") for _, e in emu.events)
     assert np.allclose(record[-1, 1:7], plan.q[-1, :6], atol=1e-6)
     assert out.in_body.any() and not out.in_body[0] and not out.in_body[-1]
     assert out.rcm_error[out.in_body].max() <= 5e-4 and out.tip_error.max() <= 5e-4
     assert out.path_t[-1] >= program.duration_s - 0.1
+    final = len((tmp_path / "run.csv").read_text().splitlines())
+    assert len(seen) == 6 and seen[-1] > seen[0] >= 1  # the file grows while the run is going
+    assert seen[-1] < final
 
 
 @pytest.mark.parametrize(
@@ -174,27 +190,6 @@ def test_leaving_the_listen_node_stops(plan, program, tmp_path):
     assert "TMSTA 00 false" in out.breach.detail or "CPERR F1" in out.breach.detail
     assert "Modbus stop coil 7105 written" in out.stop_notes  # the node refuses scripts (F1): the coil stops it
     _stopped_cleanly(emu, record, "left", 0.1)
-
-
-def test_log_is_on_disk_during_the_run(plan, program, tmp_path):
-    """run.csv holds the samples so far while the run is still going (each row flushed as it arrives)."""
-    seen = []
-
-    def watch(_emu) -> None:
-        # sample the file a few times while the run goes on (independent of how fast it starts: the file is
-        # opened at the first sample, after the connection and the checks)
-        deadline = time.monotonic() + 30.0
-        while not (tmp_path / "run.csv").exists() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        for _ in range(6):
-            seen.append(len((tmp_path / "run.csv").read_text().splitlines()))
-            time.sleep(0.1)
-
-    out, _, _ = _run(plan, program, tmp_path, during=watch)
-    final = len((tmp_path / "run.csv").read_text().splitlines())
-    assert out.completed and len(seen) == 6
-    assert seen[-1] > seen[0] >= 1  # the file grows while the run is going
-    assert seen[-1] < final
 
 
 def _bump(joint: int, delta: float):
