@@ -17,9 +17,24 @@ os.environ.setdefault("COLUMNS", "120")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+# What the project itself says when the PC it runs on stalled: the drives' watchdog ran out on a PC that sent nothing
+# for 0.1 s, a Modbus answer did not come within 0.1 s, the listen node went silent, an accuracy miss with a loop
+# gap over 50 ms (workflows/run_job.py). The real control PC runs the loop alone under SCHED_FIFO; a shared CI
+# machine sometimes does not give it that. A realtime test that fails with one of these is run again, at most
+# STALL_RERUNS times (pytest-rerunfailures; shown as R in the progress and counted in the summary line); any
+# other failure, and the same stall every time, fails.
+STALL_SIGNS = [r"servo watchdog holds", r"control PC stalled", r"this PC stalled", r"No response received",
+               r"listen node silent"]
+STALL_RERUNS = 2
+
+
 def pytest_collection_modifyitems(config, items):
-    """Move the realtime tests behind all others (a stable sort: each group keeps its collection order)."""
+    """Move the realtime tests behind all others (a stable sort: each group keeps its collection order); let a
+    realtime test that failed on a stall of this machine run again (STALL_SIGNS)."""
     items.sort(key=lambda item: item.get_closest_marker("realtime") is not None)
+    for item in items:
+        if item.get_closest_marker("realtime") is not None and item.get_closest_marker("flaky") is None:
+            item.add_marker(pytest.mark.flaky(reruns=STALL_RERUNS, only_rerun=STALL_SIGNS))
 
 
 HARNESS_PRIORITY = 70  # SCHED_FIFO of a realtime test's own thread: below the control loop (80) and the emulator (90)

@@ -73,3 +73,36 @@ def test_a_killed_run_without_summary_is_rebuilt_from_its_log(tmp_path):
     record = with_recovery(tmp_path, "t", {"completed": True})
     assert record["ok"] is False and record["completed"] is False and record["stop_cause"] == "no_summary"
     assert record["stop_time_s"] == 3.25 and record["recover"] == {"completed": True}
+
+
+def _outcome_on_plan(plan, wall_t, wrist_offset_rad):
+    """A completed run that measured the plan's path (every 10th sample), wrist pitch off by wrist_offset_rad."""
+    from suturecli.hardware.executor import RunOutcome
+
+    k = slice(None, None, 10)
+    q = plan.q[k].copy()
+    q[:, 7] += wrist_offset_rad
+    n = len(q)
+    return RunOutcome(True, None, None, None, [], plan.t[k] - plan.t[0], q, wall_t(n), np.zeros(n), np.zeros(n),
+                      100.0, np.zeros(n, bool))
+
+
+@pytest.mark.parametrize(("gap_s", "named"), [(0.0, False), (0.08, True)])
+def test_an_accuracy_miss_names_a_stall_of_the_control_loop(default_plan, gap_s, named):
+    """A run whose tip misses its acceptance limit says "this PC stalled" beside the miss when the loop once went
+    more than 50 ms without a sample (loop_longest_gap_s in summary.json), and only then."""
+    from suturecli.hardware.executor import Endpoints
+    from suturecli.workflows.run_job import run_summary
+
+    def wall_t(n):
+        t = np.arange(n) * 0.008
+        t[n // 2:] += gap_s  # one stall mid-path
+        return t
+
+    ep = Endpoints("127.0.0.1", 5890, 502, "127.0.0.1:1503")
+    summary = run_summary(default_plan, _outcome_on_plan(default_plan, wall_t, 0.2), ep)
+    assert summary["loop_longest_gap_s"] == pytest.approx(max(0.008, 0.008 + gap_s))
+    tip = [f for f in summary["failures"] if f.startswith("tip error")]
+    assert tip and ("this PC stalled" in tip[0]) == named, summary["failures"]
+    clean = run_summary(default_plan, _outcome_on_plan(default_plan, wall_t, 0.0), ep)
+    assert clean["ok"] and clean["failures"] == []  # no miss, nothing to name, whatever the gap
