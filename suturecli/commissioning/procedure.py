@@ -11,10 +11,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import HardwareError
+from ..hardware.realtime import collector_paused, realtime_priority
 from . import measure
 from .probe import Probe
 from .result import Commissioning
 
+# The probes judge the controller on wall-clock time (a reply within S, silence of 0.1 s, a roll 0.3 s in):
+# they run as `suture run`'s control loop does, under SCHED_FIFO where granted and with no collector pause.
+PROBE_PRIORITY = 80
 DISC_STEP_RAD = np.radians(3.0)  # the pitch disc goes this far and back
 DISC_TOLERANCE_RAD = np.radians(0.5)
 
@@ -62,6 +66,14 @@ def commission(host: str, tm_port: int, modbus_port: int, servo: str | None, rob
     lim = robot.limits
     probe = Probe(host, tm_port, modbus_port, cfg.tm.modbus_unit, (float(lim.lower[5]), float(lim.upper[5])),
                   cfg.tm.pvt_dt_unit)
+    with realtime_priority(PROBE_PRIORITY, "probes", "PROBE_PRIORITY",
+                           "stalls of this PC can be taken for the controller's") as scheduling, collector_paused():
+        say(scheduling)
+        return _measure(probe, servo, cfg, say)
+
+
+def _measure(probe: Probe, servo: str | None, cfg: Any, say: Callable[[str], None]) -> Commissioning:
+    """The measurements in order (see the module doc)."""
     try:
         probe.connect()
         if servo is not None:
