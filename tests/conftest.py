@@ -25,7 +25,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # other failure, and the same stall every time, fails.
 STALL_SIGNS = [r"servo watchdog holds", r"control PC stalled", r"this PC stalled", r"No response received",
                r"listen node silent"]
-STALL_RERUNS = 2
+STALL_RERUNS = 3
 
 
 def pytest_collection_modifyitems(config, items):
