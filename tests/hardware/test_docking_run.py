@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from body_rule import assert_body_rule, check_task_motion
-from emulator_helpers import FAST, EmulatorProcess, fast_emulator
+from emulator_helpers import FAST, EmulatorProcess
 from typer.testing import CliRunner
 
 from suturecli.cli import app
@@ -68,19 +68,22 @@ def test_run_from_the_emulators_home_pose_never_breaches_the_wall(robot, fast_pl
     assert np.allclose(np.loadtxt(rec, delimiter=",", skiprows=1)[-1, 1:7], default_plan.q[-1, :6], atol=1e-6)
 
 
-def test_a_stop_mid_throw_then_recover_backs_out_along_the_plan(robot, fast_plan, fast_task_path, tmp_path):
+def test_a_stop_mid_throw_then_recover_backs_out_along_the_plan(robot, default_plan, default_task_path, tmp_path):
     """A link drop mid-throw stops the run (exit 3, instrument left in); --recover backs it out (exit 0), logging
-    into the stopped run's default folder ./suture-out/<task>/run/."""
-    default_plan = fast_plan
+    into the stopped run's default folder ./suture-out/<task>/run/.
+
+    At the robot's own speed (1x): the drives hold the wrist at once when the link drops, while the arm runs on
+    until the stop reaches it on a new connection. On a FAST emulator the arm covers FAST times the distance in
+    that time, and the needle ended 1.1 mm off the plan, past the 1 mm a recovery starts from (issue 21)."""
     rec = tmp_path / "rec.csv"
     mid_throw = float(default_plan.t[np.flatnonzero(default_plan.phase == SUTURE)[0]]) + 4.0
-    with fast_emulator(robot, record=rec, faults=[f"drop@{mid_throw}"]) as emu:
+    with Emulator(robot, record=rec, faults=[f"drop@{mid_throw}"]) as emu:
         emu.set_joints_rad(default_plan.q[0])  # docked: the first motion is the plan's, so the fault is timed on it
-        stopped = _cli(emu, None, fast_task_path, cwd=tmp_path)
+        stopped = _cli(emu, None, default_task_path, cwd=tmp_path)
         assert stopped.returncode == 3, stopped.stdout + stopped.stderr
         again = runner.invoke(app, _args(emu, tmp_path / "again"))  # a plain run refuses to move
         assert again.exit_code == 3 and "--recover" in _one_line(again)
-        recovered = _cli(emu, None, fast_task_path, "--recover", cwd=tmp_path)
+        recovered = _cli(emu, None, default_task_path, "--recover", cwd=tmp_path)
     assert recovered.returncode == 0, recovered.stdout + recovered.stderr
     report = _record(rec, default_plan)
     stop_row = int(np.argmax(report.in_body))  # the record enters the body once, and leaves it at the end
