@@ -7,7 +7,6 @@ every other test, one at a time in their collection order, so nothing else of th
 from __future__ import annotations
 
 import contextlib
-import gc
 import os
 from pathlib import Path
 
@@ -55,18 +54,17 @@ def _realtime_harness(request):
     if request.node.get_closest_marker("realtime") is None:
         yield
         return
-    gc.collect()
-    gc.freeze()
+    from suturecli.hardware.realtime import collector_paused
+
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(HARNESS_PRIORITY))
     except (OSError, AttributeError):  # not granted, or no POSIX scheduling: the thread stays as it was
         pass
-    gc.disable()
     try:
-        yield
+        with collector_paused():  # the same pause as `suture run`'s control loop
+            yield
     finally:
-        gc.enable()
         with contextlib.suppress(OSError, AttributeError):
             os.sched_setscheduler(0, policy, param)
 
