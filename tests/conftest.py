@@ -1,7 +1,9 @@
 """Shared fixtures; the terminal width is pinned so rich output is stable in CLI tests.
 
-Tests marked `realtime` (a whole `suture run` against the emulator, judged on wall-clock timing) run after
-every other test, one at a time in their collection order, so nothing else of the suite runs beside them.
+Tests marked `realtime` (a whole `suture run` against the emulator, judged on wall-clock timing) run one at a
+time in their collection order: with pytest-xdist (`-n auto --dist loadgroup`, pyproject.toml) as one group on
+one worker while the other workers take every other test beside them, as a CPU hog beside the control PC would;
+without xdist after every other test.
 """
 
 from __future__ import annotations
@@ -27,12 +29,20 @@ STALL_SIGNS = [r"servo watchdog holds", r"control PC stalled", r"this PC stalled
 STALL_RERUNS = 3
 
 
+REALTIME_GROUP = "realtime"  # the xdist_group of every realtime test: one work unit, so one worker, in order
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(config, items):
-    """Move the realtime tests behind all others (a stable sort: each group keeps its collection order); let a
-    realtime test that failed on a stall of this machine run again (STALL_SIGNS)."""
+    """Move the realtime tests behind all others (a stable sort: each group keeps its collection order) and into
+    one xdist group (xdist hands out its largest group first: the realtime tests start at once on one worker);
+    let a realtime test that failed on a stall of this machine run again (STALL_SIGNS)."""
     items.sort(key=lambda item: item.get_closest_marker("realtime") is not None)
     for item in items:
-        if item.get_closest_marker("realtime") is not None and item.get_closest_marker("flaky") is None:
+        if item.get_closest_marker("realtime") is None:
+            continue
+        item.add_marker(pytest.mark.xdist_group(REALTIME_GROUP))
+        if item.get_closest_marker("flaky") is None:
             item.add_marker(pytest.mark.flaky(reruns=STALL_RERUNS, only_rerun=STALL_SIGNS))
 
 

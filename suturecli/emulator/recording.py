@@ -69,7 +69,10 @@ def kill_trial(task: Path, emu, out: Path, kill_plan_s: float, settle_s: float =
     exe = str(Path(sys.executable).with_name("suture"))
     cmd = [exe, "run", str(task), "--robot", "127.0.0.1", "--tm-port", str(emu.tm_port), "--modbus-port",
            str(emu.modbus_port), "--servo", f"127.0.0.1:{emu.servo_port}", "--yes", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    errors = Path(out).parent / f"{Path(out).name}.stderr"  # beside the run's folder: its error line, if it ends
+    with errors.open("w") as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
     log = Path(out) / "run.csv"
     deadline = time.monotonic() + timeout_s
     try:
@@ -84,7 +87,8 @@ def kill_trial(task: Path, emu, out: Path, kill_plan_s: float, settle_s: float =
                 killed_at = emu.now()
                 break
         else:
-            raise RuntimeError(f"suture run ended (or timed out) before plan t = {kill_plan_s} s")
+            said = " ".join(errors.read_text().split())[-400:] if proc.poll() is not None else "still running"
+            raise RuntimeError(f"suture run ended (or timed out) before plan t = {kill_plan_s} s: {said}")
     finally:
         if proc.poll() is None and time.monotonic() >= deadline:
             proc.kill()

@@ -35,6 +35,9 @@ if TYPE_CHECKING:
 
 LOG_HEADER = ["t_s", "phase", "plan_t_s", *JOINT_COLUMNS, *TIP_COLUMNS, "tip_error_m", "rcm_error_m",
               "feedback_age_s", "robot_error", "estop", "servo_fault", "in_body", "tracking_error_rad"]
+# A loop cycle takes ~8 ms (p99 ~20 ms with a CPU hog beside it): 50 ms without a sample is this PC stalling, which
+# at 1 rad/s of wrist speed puts the jaw tip ~0.5 mm off (realtime.py). Named beside an accuracy miss.
+LOOP_STALL_S = 0.05
 START_RCM_M = 2e-3  # an instrument found in the body this close to the trocar went in through it
 
 
@@ -56,6 +59,18 @@ class RunOutcome(NamedTuple):
     listen_packets: int = 0  # packets sent to the listen node from its connection to the end
     listen_longest_gap_s: float = 0.0  # the longest silence towards the node between two of them [s]
     packet_points: tuple[int, ...] = ()  # PVT points of each streamed packet
+
+    @property
+    def loop_longest_gap_s(self) -> float:
+        """The longest wall-clock time between two samples of the control loop [s]."""
+        return float(np.max(np.diff(self.wall_t))) if len(self.wall_t) >= 2 else 0.0
+
+    def stall_note(self) -> str:
+        """" (the control loop once went N ms without a sample: this PC stalled)" when it went longer than
+        LOOP_STALL_S, else "": said beside an accuracy miss, which such a stall explains."""
+        gap = self.loop_longest_gap_s
+        return f" (the control loop once went {gap * 1e3:.0f} ms without a sample: this PC stalled)" \
+            if gap > LOOP_STALL_S else ""
 
 
 def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, speed_fraction: float,

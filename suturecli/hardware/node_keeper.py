@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from .tm_state import TmStateClient
 
 HEARTBEAT_S = 0.02  # a packet the node counts as data at least this often; 5 of them fit its 0.1 s timeout
+STALLED_S = 5 * HEARTBEAT_S  # this PC sent the node no data for this long: it stalled (the node's 0.1 s timeout)
 LOOP_LEASE_S = 0.2  # a supervised loop that has not fed the node for this long is stalled: the keeper stops too
 
 
@@ -34,17 +35,21 @@ class KeeperBreach(Exception):
     """Raised in the run's thread when the keeper saw a breach while that thread was blocked."""
 
 
-def node_breach(listen: TmListenClient, entries: int, silence_s: float) -> Breach | None:
+def node_breach(listen: TmListenClient, entries: int, silence_s: float, tmsta_counts: bool) -> Breach | None:
     """What the listen node tells after a poll: left (TMSTA 00 false), re-entered (an entry message since
-    `entries`), or silent for more than silence_s since a packet went unanswered. What has arrived is read
-    first: a reply that came while this PC was stalled is not the robot's silence."""
+    `entries`; named a stall of this PC when it once sent the node no data for STALLED_S), or silent for more
+    than silence_s since a packet went unanswered. What has arrived is read first: a reply that came while this
+    PC was stalled is not the robot's silence."""
     listen.poll(0.0)
     for answer in listen.take_status():
         if answer.startswith("00,false"):
             return Breach("project_stopped", f"robot left its listen node ({listen.endpoint} TMSTA 00 false)")
     if listen.node_entries != entries:
-        return Breach("project_stopped", f"the listen node {listen.endpoint} was left and re-entered (its data "
-                                         f"timeout?): the queued motion is gone")
+        gap = listen.longest_silence_s(tmsta_counts)
+        why = f"this PC once sent it no data for {gap * 1e3:.0f} ms: the control PC stalled" \
+            if gap >= STALLED_S else "its data timeout?"
+        return Breach("project_stopped", f"the listen node {listen.endpoint} was left and re-entered ({why}): the "
+                                         f"queued motion is gone")
     silent = listen.unanswered_s()
     if silent > silence_s:
         return Breach("link", f"listen node {listen.endpoint} silent for {silent * 1e3:.0f} ms")
@@ -134,7 +139,7 @@ class NodeKeeper:
             self.listen.keep_fed(HEARTBEAT_S, self.tmsta_counts)
             if not self._watch:
                 return
-            breach = node_breach(self.listen, self.entries, self.silence_s)
+            breach = node_breach(self.listen, self.entries, self.silence_s, self.tmsta_counts)
             if breach is None and self.state is not None:
                 breach = Supervisor.status_breach(self.state.read_status())
         except ListenNodeLeft as exc:

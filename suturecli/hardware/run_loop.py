@@ -157,7 +157,7 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
 def heartbeat(run: RunState) -> Breach | None:
     """Keep the node fed (docs/hardware.md "Keeping the node fed") and report its exit, re-entry or silence."""
     run.feed()
-    return node_breach(run.links.listen, run.entries, run.silence_s)
+    return node_breach(run.links.listen, run.entries, run.silence_s, run.settings.tmsta_keeps_node_alive)
 
 
 class TagWait:

@@ -63,6 +63,7 @@ class TmListenClient:
         self._keepalive_ids: set[str] = set()
         self._lock = threading.RLock()  # a keep-alive thread may send or poll while the run's thread waits
         self.last_tmsct = 0.0  # when the last TMSCT went out (the packets the node surely counts as data)
+        self.longest_script_gap_s = 0.0  # longest time between two TMSCT packets sent
         self._unanswered_since: float | None = None  # first send after the robot last spoke
         self.packets_sent = 0
         self.last_sent = 0.0
@@ -125,9 +126,18 @@ class TmListenClient:
             self.last_sent = now
             self.packets_sent += 1
             if header == "TMSCT":
+                if self.last_tmsct:
+                    self.longest_script_gap_s = max(self.longest_script_gap_s, now - self.last_tmsct)
                 self.last_tmsct = now
             if self._unanswered_since is None:
                 self._unanswered_since = now
+
+    def longest_silence_s(self, tmsta_counts: bool) -> float:
+        """The longest time the node went without a packet it counts as data, up to now [s]: any packet when
+        TMSTA keeps it alive, else TMSCT only."""
+        last, longest = (self.last_sent, self.longest_gap_s) if tmsta_counts else \
+            (self.last_tmsct, self.longest_script_gap_s)
+        return max(longest, time.monotonic() - last) if last else longest
 
     def unanswered_s(self) -> float:
         """How long the robot has said nothing since we sent a packet [s] (0 if it answered everything)."""

@@ -10,15 +10,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-# A loop cycle takes ~8 ms (p99 ~20 ms with a CPU hog beside it): 50 ms without a sample is this PC stalling, which
-# at 1 rad/s of wrist speed puts the jaw tip ~0.5 mm off (hardware/realtime.py). Named beside an accuracy miss.
-LOOP_STALL_S = 0.05
 
 def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
     """A run's summary.json: the measured motion against the plan, acceptance, how it stopped, and whether the
     robot was commissioned (`commissioned`, and `commissioned_date` when it was)."""
-    import numpy as np
-
     from ..analysis.evaluation import check_acceptance, evaluate_motion
     from ..hardware.commissioning import commissioned_settings
     from ..model.kinematics import Kinematics
@@ -35,10 +30,7 @@ def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
                   "starts_outside_body": not recovering, "ends_outside_body": outcome.completed}
         failures = check_acceptance(metrics, limits)
         summary["limits"] = limits
-    loop_gap = float(np.max(np.diff(outcome.wall_t))) if len(outcome.wall_t) >= 2 else 0.0
-    if failures and loop_gap > LOOP_STALL_S:  # an accuracy miss on a PC that stalled: say so beside it
-        failures = [f"{f} (the control loop once went {loop_gap * 1e3:.0f} ms without a sample: this PC stalled)"
-                    for f in failures]
+    failures = [f + outcome.stall_note() for f in failures]  # an accuracy miss on a PC that stalled: say so
     b = outcome.breach
     if b is not None:
         failures.append(f"stopped: {b.detail}")
@@ -54,7 +46,7 @@ def run_summary(plan: Any, outcome: Any, ep: Any) -> dict[str, Any]:
         "feedback_rate_hz": outcome.feedback_rate_hz,
         "listen_packets": outcome.listen_packets,
         "listen_longest_gap_s": outcome.listen_longest_gap_s,
-        "loop_longest_gap_s": loop_gap,
+        "loop_longest_gap_s": outcome.loop_longest_gap_s,
         "pvt_packets": len(outcome.packet_points),
         "pvt_points_per_packet": _spread(outcome.packet_points),
         "robot": f"{ep.host}:{ep.tm_port}",

@@ -80,7 +80,10 @@ def test_a_stop_mid_throw_then_recover_backs_out_along_the_plan(robot, default_p
     with Emulator(robot, record=rec, faults=[f"drop@{mid_throw}"]) as emu:
         emu.set_joints_rad(default_plan.q[0])  # docked: the first motion is the plan's, so the fault is timed on it
         stopped = _cli(emu, None, default_task_path, cwd=tmp_path)
-        assert stopped.returncode == 3, stopped.stdout + stopped.stderr
+        folder = tmp_path / "suture-out" / "single-stitch" / "run"
+        first = json.loads((folder / "summary.json").read_text())
+        # stopped by the dropped link mid-throw, not by anything before it (then the next run would go on)
+        assert stopped.returncode == 3 and first["stop_cause"] == "link", stopped.stderr
         again = runner.invoke(app, _args(emu, tmp_path / "again"))  # a plain run refuses to move
         assert again.exit_code == 3 and "--recover" in _one_line(again)
         recovered = _cli(emu, None, default_task_path, "--recover", cwd=tmp_path)
@@ -89,7 +92,6 @@ def test_a_stop_mid_throw_then_recover_backs_out_along_the_plan(robot, default_p
     stop_row = int(np.argmax(report.in_body))  # the record enters the body once, and leaves it at the end
     assert report.in_body[stop_row:].any() and not report.in_body[-1]
     assert_body_rule(report, default_plan.loaded.task.docking.cannula_m)
-    folder = tmp_path / "suture-out" / "single-stitch" / "run"
     log = np.genfromtxt(folder / "run.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
     assert "suture" in set(log["phase"]) and log["phase"][-1] == "recover"  # one log, recovery appended
     assert np.all(np.diff(log["t_s"].astype(float)) >= 0.0)  # t_s continues through the recovery

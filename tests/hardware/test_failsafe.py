@@ -103,10 +103,10 @@ def test_the_default_run_on_the_servo_arm_tracks_and_keeps_the_queue_bounded(def
             watchdog = servo.read_watchdog_s()
         finally:
             servo.close()
-    assert out.completed and out.breach is None
+    assert out.completed and out.breach is None, out.breach
     t, q = read_record(tmp_path / "record.csv")
     err = record_errors(plan, t, q, t0, stride=2)
-    assert err.tip_error_max_m <= 5e-4 and err.rcm_error_max_m <= 2e-4, err
+    assert err.tip_error_max_m <= 5e-4 and err.rcm_error_max_m <= 2e-4, f"{err}{out.stall_note()}"
     segment = plan.robot.config.tm.min_segment_s
     assert deepest <= plan.loaded.task.run.lookahead_s + segment + 0.01  # never more than the look-ahead queued
     assert watchdog == (plan.robot.config.servo.watchdog_s,) * 4  # the run set the drives' watchdog

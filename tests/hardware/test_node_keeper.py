@@ -109,3 +109,46 @@ def test_a_silent_node_is_a_link_breach():
             listen.close()
     assert keeper.breach.cause == "link" and "silent" in keeper.breach.detail
     assert time.monotonic() - t0 <= 0.1 + BOUND_S
+
+
+def _entry_breach(listen, entries, tmsta_counts=False):
+    """node_breach polled until the node's entry message is in (at most 2 s)."""
+    from suturecli.hardware.node_keeper import node_breach
+
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        breach = node_breach(listen, entries, 10.0, tmsta_counts)
+        if breach is not None:
+            return breach
+        time.sleep(0.01)
+    raise AssertionError("no breach within 2 s")
+
+
+def test_a_re_entry_after_this_pc_went_silent_is_named_its_stall(live):
+    """The node's data timeout fired because this PC sent nothing for 0.4 s (the keeper suspended, as a stalled
+    loop leaves it): the re-entry names the stall and its length."""
+    emu, listen, keeper = live
+    with keeper.feeding():
+        time.sleep(0.1)
+    entries = listen.node_entries
+    with keeper.feeding(), keeper.suspended():
+        time.sleep(0.4)
+    emu.set_listen(True)  # the flow goes back into the node after its data timeout
+    breach = _entry_breach(listen, entries)
+    assert breach.cause == "project_stopped"
+    assert "the control PC stalled" in breach.detail and "re-entered" in breach.detail
+    gap_ms = int(breach.detail.split("no data for ")[1].split(" ms")[0])
+    assert 350 <= gap_ms <= 2000
+
+
+def test_a_re_entry_while_this_pc_fed_the_node_is_not_called_a_stall(live):
+    """Left and entered again while the keeper fed the node every 20 ms: not this PC's stall."""
+    emu, listen, keeper = live
+    with keeper.feeding():
+        time.sleep(0.1)
+        entries = listen.node_entries
+        emu.set_listen(False)
+        emu.set_listen(True)
+        breach = _entry_breach(listen, entries)
+    assert breach.cause == "project_stopped" and "its data timeout?" in breach.detail
+    assert "stalled" not in breach.detail

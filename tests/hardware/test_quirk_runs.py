@@ -9,7 +9,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -45,18 +44,33 @@ def commissioned_task(emu: Emulator, folder: Path, default_task_path: Path) -> P
 
 SAFE_BY_DEFAULT = ["status-no-keepalive", "stop0-current-packet", "no-tag-push", "stale-tags",
                    "slow-stop-reply:0.2", "packet-join:4", "status-block-refused", "data-timeout:0.1"]
+# Each quirk above is on in exactly one of these runs, with the others of its group: a controller may have
+# several of them at once, and the client's defaults must be safe on the combination. Only quirks that cannot
+# hide one another share a run: no-tag-push would hide stale-tags (a stale tag is a push), so those two are
+# apart. Each quirk alone is tested on the emulator (test_quirks.py) and found by `suture commission`
+# (test_commission.py).
+QUIRK_GROUPS = [
+    ("status-no-keepalive", "data-timeout:0.1", "no-tag-push", "packet-join:4", "status-block-refused"),
+    ("stale-tags", "stop0-current-packet", "slow-stop-reply:0.2"),
+]
+
+
+def test_the_quirk_groups_cover_each_safe_quirk_once():
+    assert sorted(q for group in QUIRK_GROUPS for q in group) == sorted(SAFE_BY_DEFAULT)
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("quirk", SAFE_BY_DEFAULT)
-def test_default_run_completes_on_a_quirk_its_defaults_are_safe_on(robot, tmp_path, quirk):
+@pytest.mark.parametrize("quirks", QUIRK_GROUPS, ids="+".join)
+def test_default_run_completes_on_the_quirks_its_defaults_are_safe_on(robot, tmp_path, quirks):
     """Not commissioned, the run says so, completes (exit 0) and records commissioned: false."""
-    with EmulatorProcess("--quirk", quirk, folder=tmp_path) as emu:
+    with EmulatorProcess(*(arg for q in quirks for arg in ("--quirk", q)), folder=tmp_path) as emu:
         p = run(emu, tmp_path / "out")
     assert p.returncode == 0, p.stderr
     assert "not commissioned" in p.stdout + p.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["completed"] is True and summary["commissioned"] is False
+    for quirk in quirks:  # each was on: the emulator says so when it starts
+        assert quirk in emu.log.read_text()
 
 
 @pytest.mark.realtime
@@ -110,11 +124,9 @@ def test_default_run_completes_against_an_emulator_at_4x(robot, tmp_path):
         data.setdefault("run", {})["lookahead_s"] = Run().lookahead_s * 4
         task = tmp_path / "single-stitch.yaml"
         task.write_text(yaml.safe_dump(data))
-        t0 = time.monotonic()
         p = subprocess.run([exe, "run", str(task), "--robot", "127.0.0.1", "--tm-port", str(ports[0]),
                             "--modbus-port", str(ports[1]), "--servo", f"127.0.0.1:{ports[2]}", "--yes",
                             "--out", str(tmp_path / "out")], check=False, capture_output=True, text=True, timeout=600)
-        wall = time.monotonic() - t0
     finally:
         emu.terminate()
         emu.wait(10)
@@ -124,4 +136,11 @@ def test_default_run_completes_against_an_emulator_at_4x(robot, tmp_path):
     assert p.returncode == 0 or (p.returncode == 1 and "outside acceptance limits" in p.stderr), p.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["completed"] is True and summary["stop_cause"] is None
-    assert wall < 42.35 / 2  # the 42 s sequence ran faster than half speed (4x motion)
+    # The sequence played at 4x: its plan time against the wall clock of run.csv, start to end of the path (the
+    # planning, the approach at the robot's own pace and the figures are not the emulator's speed).
+    import numpy as np
+
+    log = np.genfromtxt(tmp_path / "out" / "run.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    path = log[log["phase"] != "approach"]
+    played = (path["plan_t_s"][-1] - path["plan_t_s"][0]) / (path["t_s"][-1] - path["t_s"][0])
+    assert 3.5 <= played <= 4.5, played

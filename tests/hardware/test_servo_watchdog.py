@@ -44,6 +44,7 @@ def test_watchdog_setting_is_written_and_read_back(servo, robot):
         servo.write_watchdog_s(0.0005)
 
 
+@pytest.mark.realtime  # 10 ms writes against a 0.1 s watchdog: wall-clock timing
 def test_silence_holds_the_disc_with_the_status_bit_until_re_enabled(servo, emulator, robot):
     """No target for watchdog_s: the drive holds (decelerating), says so, ignores targets until enabled again."""
     servo.write_watchdog_s(0.1)
@@ -68,6 +69,7 @@ def test_silence_holds_the_disc_with_the_status_bit_until_re_enabled(servo, emul
     assert state.watchdog_held == (False,) * 4 and state.discs_rad[1] > held.discs_rad[1] + 0.05
 
 
+@pytest.mark.realtime  # 10 ms writes against a 0.1 s watchdog: wall-clock timing
 def test_commands_within_the_watchdog_keep_the_drive_following(servo, emulator):
     """Targets every 10 ms (well within 0.1 s) never trip the watchdog; the disc follows the moving target."""
     servo.write_watchdog_s(0.1)
@@ -119,6 +121,7 @@ def test_register_map_and_watchdog_are_validated(robot):
     assert robot.config.servo.watchdog_s == 0.1 and robot.config.servo.registers.watchdog == 3
 
 
+@pytest.mark.realtime  # 10 ms writes against a 0.1 s watchdog: wall-clock timing
 def test_a_client_hold_is_logged_when_it_arrives(servo, emulator):
     """enable := 0 from a client shows in the emulator's events at the time the write arrived."""
     servo.enable(True)

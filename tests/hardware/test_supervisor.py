@@ -136,7 +136,7 @@ def test_completes_on_the_emulator_with_its_log_on_disk_as_it_goes(plan, program
             time.sleep(0.1)
 
     out, emu, record = _run(plan, program, tmp_path, during=watch, arm="ideal")
-    assert out.completed and out.breach is None
+    assert out.completed and out.breach is None, out.breach
     assert [k for _, k in emu.motion.started] == ["pvt"] and not any(e.startswith("stop") for _, e in emu.events)
     assert np.allclose(record[-1, 1:7], plan.q[-1, :6], atol=1e-6)
     assert out.in_body.any() and not out.in_body[0] and not out.in_body[-1]
@@ -155,7 +155,7 @@ def test_completes_on_the_emulator_with_its_log_on_disk_as_it_goes(plan, program
 def test_fault_stops_within_100_ms_of_being_observable(plan, program, tmp_path, kind, cause, extra_s):
     """Each emulator fault stops the run (its cause named) within 100 ms of being observable, then no motion."""
     out, emu, record = _run(plan, program, tmp_path, faults=[Fault(kind, 0.4)], arm="ideal")
-    assert not out.completed and out.breach.cause == cause
+    assert not out.completed and out.breach.cause == cause, out.breach
     _stopped_cleanly(emu, record, "fault", 0.1 + extra_s, ("stop", "script refused") if kind == "estop" else ("stop",))
     log = np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True)
     # The log reaches the fault: its last sample is at most 25 ms of wall time (SPEED x that on the plan) before it.
@@ -186,7 +186,7 @@ def test_leaving_the_listen_node_stops(plan, program, tmp_path):
         emu.events.append((emu.now(), "left listen node"))
 
     out, emu, record = _run(plan, program, tmp_path, during=leave, arm="ideal")
-    assert out.breach.cause == "project_stopped"
+    assert out.breach.cause == "project_stopped", out.breach
     assert "TMSTA 00 false" in out.breach.detail or "CPERR F1" in out.breach.detail
     assert "Modbus stop coil 7105 written" in out.stop_notes  # the node refuses scripts (F1): the coil stops it
     _stopped_cleanly(emu, record, "left", 0.1)
@@ -211,14 +211,14 @@ def test_rcm_breach_stops(plan, program, tmp_path):
     """The arm pushed off the trocar (joint 1 by 0.02 rad) during the throw stops the run on the RCM limit."""
     out, emu, record = _run(plan, program, tmp_path, during=_bump(0, 0.02), arm="ideal",
                             delay_s=_in_throw_s(plan, 1.0))
-    assert out.breach.cause == "rcm"
+    assert out.breach.cause == "rcm", out.breach
     _stopped_cleanly(emu, record, "bump", 0.1)
 
 
 def test_tip_breach_stops(plan, program, tmp_path):
     """The wrist yaw knocked by 0.3 rad (RCM untouched) stops the run on the tip limit."""
     out, emu, record = _run(plan, program, tmp_path, during=_bump(7, 0.3), arm="ideal")
-    assert out.breach.cause == "tip"
+    assert out.breach.cause == "tip", out.breach
     _stopped_cleanly(emu, record, "bump", 0.1)
 
 
@@ -235,7 +235,7 @@ class _InterruptingLog(RowWriter):
 def test_interrupt_stops_the_robot(plan, program, tmp_path):
     """Ctrl-C during the run stops the robot and holds the servos before returning."""
     out, emu, _ = _run(plan, program, tmp_path, log_cls=_InterruptingLog)
-    assert out.breach.cause == "interrupted"
+    assert out.breach.cause == "interrupted", out.breach
     assert "StopAndClearBuffer(0): ok" in out.stop_notes and "servos held" in out.stop_notes
     assert any(e.startswith("stop") for _, e in emu.events)
 
@@ -247,7 +247,7 @@ def test_tight_limits_come_from_the_task(plan, program, tmp_path):
     run = task.run.model_copy(update={"limits": limits})
     loaded = plan.loaded.model_copy(update={"task": task.model_copy(update={"run": run})})
     out, _, _ = _run(dataclasses.replace(plan, loaded=loaded), program, tmp_path)
-    assert out.breach.cause == "rcm" and out.breach.detail.endswith("> run.limits.rcm_error_m 0.000 mm")
+    assert out.breach.cause == "rcm" and out.breach.detail.endswith("> run.limits.rcm_error_m 0.000 mm"), out.breach
 
 
 def test_a_listen_node_left_because_of_an_estop_is_reported_as_the_estop():
@@ -285,7 +285,7 @@ def test_a_stuck_joint_is_named_before_the_rcm_error_it_causes(plan, program, tm
     stick = f"stick:{joint}@{SPEED * _in_throw_s(plan, 1.0)}"
     out, _, _ = _run(plan, program, tmp_path, faults=[stick], arm="ideal")
     assert out.breach is not None and out.breach.cause == "joint_stuck", out.breach
-    assert out.breach.detail.startswith(f"joint_{joint} stopped following its command: commanded ")
+    assert out.breach.detail.startswith(f"joint_{joint} stopped following its command: commanded "), out.breach
     assert out.rcm_error[out.in_body].max() < RunLimits().rcm_error_m
     assert out.tip_error.max() < RunLimits().tip_error_m
 
