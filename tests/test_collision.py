@@ -95,9 +95,12 @@ def test_the_reported_minimum_is_the_smallest_distance_at_every_sample(robot):
     plan = plan_task(load_task(bundled_task_path("single-stitch")))
     model = CollisionModel(robot, plan.loaded.task)
     scene = ~model.is_self
-    dense = min(float(model.distances(q)[scene].min()) for q in plan.q[::5])
+    D = _dense(model, plan.q[::5])
+    dense, dense_self = float(D[:, scene].min()), float(D[:, ~scene].min())
     assert plan.clearance.scene.distance_m <= dense + 1e-9
     assert plan.clearance.scene.distance_m >= dense - 2e-4  # between the dense pass's samples
+    assert plan.clearance.self_.distance_m <= dense_self + 1e-9
+    assert plan.clearance.self_.distance_m >= dense_self - 2e-4
     assert plan.clearance.checked < len(plan.t) / 20  # and it checked a small share of the samples
 
 
@@ -165,6 +168,160 @@ def test_an_obstacle_in_the_arms_path_is_refused_with_the_right_pair(link):
     assert early_link == first_link and f"{first_link} and lamp" in exc.message
     assert plan.t[early_row] - 1e-9 <= exc.where.time_s <= plan.t[first_row] + 1e-9
     assert np.linalg.norm(np.subtract(exc.where.point_m, centre)) < 1e-3 and exc.where.segment is not None
+
+
+def _corners(g) -> np.ndarray:
+    """(8, 3) corners of a shape's local bounding box, in its own frame."""
+    g.geometry.computeLocalAABB()
+    lo, hi = np.asarray(g.geometry.aabb_local.min_), np.asarray(g.geometry.aabb_local.max_)
+    return np.array([[(lo, hi)[(c >> a) & 1][a] for a in range(3)] for c in range(8)])
+
+
+def test_the_levers_bound_every_points_speed_joint_by_joint(robot):
+    """Eq. C1: at random poses, each joint's column of the velocity of every corner of every robot shape
+    (|dp/dq_j| = its distance from joint j's axis, from Pinocchio's Jacobian) is within the shape's lever r_j;
+    for two links on joints A < B only joints above A count, and the first joint never moves a height above
+    the table."""
+    model = CollisionModel(robot, _loaded(_data()).task)
+    m, d = robot.model, robot.model.createData()
+    rng = np.random.default_rng(22)
+    shapes = [g for g in model.geom.geometryObjects if g.parentJoint > 0]
+    levers = {g.name: model._shape_levers(model.geom.getGeometryId(g.name)) for g in shapes}
+    for _ in range(40):
+        q = rng.uniform(-np.pi, np.pi, m.nq)
+        pin.computeJointJacobians(m, d, q)
+        for g in shapes:
+            J = g.parentJoint
+            jac = pin.getJointJacobian(m, d, J, pin.LOCAL_WORLD_ALIGNED)
+            for x in _corners(g):
+                r = d.oMi[J].act(g.placement.act(x)) - d.oMi[J].translation
+                speed = np.linalg.norm(jac[:3] + np.cross(jac[3:].T, r).T, axis=0)  # |v| per unit qd_j
+                assert np.all(speed <= levers[g.name] + 1e-12)
+    for k, pair in enumerate(model.pairs):
+        if pair.self_pair:
+            a = min(model.geom.geometryObjects[model.geom.collisionPairs[k].first].parentJoint,
+                    model.geom.geometryObjects[model.geom.collisionPairs[k].second].parentJoint)
+            assert np.all(model.levers[k, :a] == 0.0)
+        elif pair.b == "table":
+            assert model.levers[k, 0] == 0.0
+    q = np.array([0.3, 0.9, -1.4, 1.4, 1.2, -1.0, 0.4, -0.3])
+    table = [k for k, p in enumerate(model.pairs) if p.b == "table"]
+    turned = q + np.array([1.1, 0, 0, 0, 0, 0, 0, 0])
+    assert model.distances(turned)[table] == pytest.approx(model.distances(q)[table], abs=1e-12)
+
+
+def test_joint_travel_is_eq_c2_across_its_chunks():
+    """Q of eq. C2, Q_ij = sum_(l<i) dt_l max(a_lj, a_(l+1)j), a_lj = |qd_lj| + |qdd_lj| dt_l / 2 (the last
+    interval's dt for the last sample), written out here, against joint_travel's chunked passes; and Q never
+    decreases (S must not, for the search of eq. C3)."""
+    from suturecli.planning.collision import TRAVEL_CHUNK, joint_travel
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, TRAVEL_CHUNK, TRAVEL_CHUNK + 1, TRAVEL_CHUNK + 2, 2 * TRAVEL_CHUNK + 77):
+        t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, n))
+        qd, qdd = rng.normal(size=(n, 8)), rng.normal(scale=20.0, size=(n, 8))
+        for acc in (qdd, None):
+            want = np.zeros((n, 8))
+            for i in range(1, n):
+                dt = t[i] - t[i - 1]
+                dt_next = t[i + 1] - t[i] if i + 1 < n else dt
+                a0 = np.abs(qd[i - 1]) + (0.0 if acc is None else 0.5 * np.abs(acc[i - 1]) * dt)
+                a1 = np.abs(qd[i]) + (0.0 if acc is None else 0.5 * np.abs(acc[i]) * dt_next)
+                want[i] = want[i - 1] + dt * np.maximum(a0, a1)
+            got = joint_travel(t, qd, acc)
+            assert got.shape == (n, 8) and np.allclose(got, want, rtol=1e-12, atol=1e-15)
+            assert np.all(np.diff(got, axis=0) >= 0.0)
+
+
+def test_the_next_check_is_the_first_sample_where_a_margin_may_be_used_up(robot):
+    """The two-level search of eq. C3 gives what one search over S of every sample gives."""
+    from suturecli.planning.collision import _Advance, joint_travel
+
+    plan = plan_task(load_task(bundled_task_path("tilted-tissue")), collisions=False)
+    model = CollisionModel(robot, plan.loaded.task)
+    Q = joint_travel(plan.t, plan.qd, plan.qdd)
+    advance = _Advance(Q, model.levers)
+    S = np.asarray(Q) @ model.levers.T  # (N, pairs)
+    rng = np.random.default_rng(3)
+    n = len(plan.t)
+    for _ in range(200):
+        i = int(rng.integers(0, n))
+        pairs = rng.choice(len(model.pairs), size=int(rng.integers(1, 12)), replace=False)
+        margin = rng.choice([1e-5, 1e-3, 0.02, 0.3, 5.0], size=len(pairs)) * rng.uniform(0.5, 1.5, len(pairs))
+        got = advance.next_check(i, pairs, margin)
+        want = [max(int(np.searchsorted(S[:, k], S[i, k] + m, side="left")), i + 1) for k, m in zip(pairs, margin)]
+        assert np.all(got <= want)  # never later than the exact first sample
+        assert np.all(got >= np.array(want) - 1)  # and not earlier but by rounding
+    assert np.all(advance.next_check(5, np.array([0, 1]), np.array([-0.01, 0.0])) == 6)  # violated: the next
+
+
+def _dense(model: CollisionModel, q: np.ndarray) -> np.ndarray:
+    """(samples, pairs) the distance of every pair at every sample (the check with nothing skipped)."""
+    return np.array([model.distances(x) for x in q])
+
+
+def _first_violation(model: CollisionModel, D: np.ndarray) -> tuple[int, int] | None:
+    bad = np.flatnonzero(((D - model.required) <= 0.0).any(axis=1))
+    return None if not len(bad) else (int(bad[0]), int(np.argmin(D[bad[0]] - model.required)))
+
+
+def _beside(plan, robot, data: dict, link: str, row: int, rows: slice) -> np.ndarray:
+    """The centre of a 1 cm cube beside the path of a point of `link` (halfway through `rows`): moved from
+    the point, square to its motion, until the arm passes 5-30 mm from it over `rows`."""
+    x = _link_position(plan, link, row)
+    m, d = robot.model, robot.model.createData()
+    frame = m.getFrameId(link)
+    pin.framesForwardKinematics(m, d, plan.q[row])
+    local = d.oMf[frame].actInv(x)
+    pin.framesForwardKinematics(m, d, plan.q[row + 50])
+    away = np.cross(d.oMf[frame].act(local) - x, [0.0, 0.0, 1.0])
+    away /= np.linalg.norm(away)
+    for shift in np.arange(0.02, 0.3, 0.005):
+        centre = x + shift * away
+        data["environment"] = {"obstacles": [{"name": "lamp", "box": {"center_m": centre.tolist(),
+                                                                        "size_m": [0.01, 0.01, 0.01]}}]}
+        model = CollisionModel(robot, _loaded(data).task)
+        lamp = [k for k, p in enumerate(model.pairs) if p.b == "lamp"]
+        closest = min(min(model.pair_distances(y, lamp)) for y in plan.q[rows])
+        if 0.005 < closest < 0.03:
+            return centre
+    raise AssertionError(f"no place beside {link}'s path")
+
+
+@pytest.mark.parametrize("link", ["link_4", "flange", "instrument_base"])
+def test_skipping_samples_misses_nothing_a_dense_check_finds(robot, link):
+    """Held-out obstacles (a 1 cm cube beside the path of the link halfway through the plan): on 2000
+    samples of the plan around it, the sweep and a check of every pair at every sample agree, with the
+    clearance set 0.1 mm below the cube's closest approach (clear: the same closest pair and distance) and
+    0.1 mm above it (refused: the same first sample and pair)."""
+    plan = plan_task(load_task(bundled_task_path("single-stitch")))
+    row = len(plan.t) // 2
+    rows = slice(row - 1000, row + 1000)
+    t, q, qd, qdd = plan.t[rows], plan.q[rows], plan.qd[rows], plan.qdd[rows]
+    data = _data()
+    centre = _beside(plan, robot, data, link, row, rows)
+
+    def model_with(clearance: float) -> CollisionModel:
+        data["environment"] = {"clearance_m": clearance, "obstacles": [
+            {"name": "lamp", "box": {"center_m": centre.tolist(), "size_m": [0.01, 0.01, 0.01]}}]}
+        return CollisionModel(robot, _loaded(data).task)
+
+    base = model_with(0.0)
+    D = _dense(base, q)
+    lamp = [k for k, p in enumerate(base.pairs) if p.b == "lamp"]
+    closest = float(D[:, lamp].min())
+    for clearance in (closest - 1e-4, closest + 1e-4):
+        model = model_with(clearance)
+        result = sweep(model, t, q, qd, qdd)
+        assert result.violation == _first_violation(model, D)
+        if clearance < closest:
+            assert result.violation is None
+            k = int(np.argmin(D.min(axis=0) + np.where(model.is_self, np.inf, 0.0)))
+            assert result.scene.distance_m == pytest.approx(D[:, k].min(), abs=1e-6)  # GJK's tolerance
+            assert result.scene.pair == (model.pairs[k].a, model.pairs[k].b) and model.pairs[k].b == "lamp"
+            assert result.checked < len(t) / 4  # and it skipped most samples
+        else:
+            assert result.violation is not None and model.pairs[result.violation[1]].b == "lamp"
 
 
 def test_a_pose_folding_the_arm_onto_itself_is_refused(robot):

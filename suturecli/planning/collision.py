@@ -6,10 +6,13 @@ samples it bounds how much each distance can have shrunk since a checked sample:
     S_ik = sum_j R_kj Q_ij,  Q_ij = sum_{l<i} dt_l max(a_lj, a_(l+1)j),  a_lj = |qd_lj| + |qdd_lj| dt_l / 2  (C2)
 
 A pair at distance d_k (sample i) that must keep c_k is safe at every later sample j while
-S_jk - S_ik < d_k - c_k (C3). Only the sample where the first pair's margin may be used up is checked
-next: densely near contact, rarely far from it, and no sample's collision missed between checks. The
-smallest distance is refined, for the pair that has it, around the closest checked sample (coarse passes over the samples between
-its neighbours, narrowing to every sample near the best).
+S_jk - S_ik < d_k - c_k (C3). Each pair keeps its own next check, the first sample where its own margin may
+be used up (per-pair adaptive checking on a bound of eq. C1's form: Schwarzer, Saha & Latombe, IEEE T-RO
+21(3), 2005): densely near contact, rarely far from it, and no sample's collision missed between a pair's
+checks. A pair is also computed at another pair's check once at most BATCH of its interval is left, so that
+one placement update serves several pairs. The smallest distance is refined around the closest checked
+local minima (coarse passes over the samples between the pair's neighbouring checks, narrowing to every
+sample near the best).
 """
 
 from __future__ import annotations
@@ -22,6 +25,10 @@ from ..errors import InfeasibleError, Where
 from ..model.collision import CollisionModel
 
 REFINE_SAMPLES = 16  # coarse samples per pass of the closest approach's neighbourhood
+REFINE_CANDIDATES = 4  # closest checked local minima refined, of the scene pairs and of the self pairs
+COARSE = 32  # samples per block of the two-level search for a pair's next check
+BATCH = 0.25  # a pair is computed with another's check once at most this share of its interval is left
+TRAVEL_CHUNK = 2048  # samples per pass of joint_travel
 
 
 class Closest(NamedTuple):
@@ -45,37 +52,62 @@ class Sweep(NamedTuple):
 
 def joint_travel(t: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.ndarray:
     """(N, nv) Q of eq. C2: a bound on each joint's travel |dq_j| since the first sample [rad]; the pairs'
-    S = Q R^T (each interval's speed bound taken joint by joint, which only enlarges S)."""
+    S = Q R^T (each interval's speed bound taken joint by joint, which only enlarges S). Computed TRAVEL_CHUNK
+    samples at a time: the temporaries stay small and warm instead of megabytes of fresh pages each."""
+    n, nv = qd.shape
+    if n < 2:
+        return np.zeros((n, nv))
     dt = np.diff(t)
-    if len(dt) == 0:
-        return np.zeros((len(t), qd.shape[1]))
-    pad = np.append(dt, dt[-1])[:, None]
-    a = np.abs(qd) if qdd is None else np.abs(qd) + 0.5 * np.abs(qdd) * pad
-    return np.vstack([np.zeros((1, a.shape[1])), np.cumsum(dt[:, None] * np.maximum(a[:-1], a[1:]), axis=0)])
+    half_dt = 0.5 * np.append(dt, dt[-1])
+    Q = np.empty((nv, n))  # joint by joint: every pass below runs along one joint's samples
+    Q[:, 0] = 0.0
+    for s in range(0, n - 1, TRAVEL_CHUNK):
+        e = min(s + TRAVEL_CHUNK, n - 1)
+        a = np.abs(qd[s:e + 1].T, order="C")
+        if qdd is not None:  # a_lj of eq. C2
+            acc = np.abs(qdd[s:e + 1].T, order="C")
+            acc *= half_dt[s:e + 1]
+            a += acc
+        step = np.maximum(a[:, :-1], a[:, 1:])
+        step *= dt[s:e]
+        out = Q[:, s + 1:e + 1]
+        np.cumsum(step, axis=1, out=out)
+        out += Q[:, s:s + 1]
+    return Q.T
 
 
-def pair_groups(model: CollisionModel) -> tuple[np.ndarray, np.ndarray]:
-    """(group of each pair, (groups, nv) levers): pairs with the same levers share one bound S."""
-    rows, index = np.unique(np.round(model.levers, 9), axis=0, return_inverse=True)
-    return index.ravel(), rows
+class _Advance:
+    """The next check of eq. C3 for each pair: the first sample j > i with S_jk >= S_ik + margin_k.
 
-
-class _Bounds:
-    """S of eq. C2 per group, laid end to end in one increasing array, so that the next sample of every
-    group (eq. C3) is one search."""
+    S_k is nondecreasing (R >= 0, Q cumulative), so the first such sample is found in two levels without S of
+    every pair at every sample (pairs x samples, far more than is ever read): the first of every COARSE-th
+    sample where S_k reaches the level (one search for all pairs, each pair's row lifted above the one before),
+    then the samples of the block before it. Rounding (1e-16 of S, far below coal's tolerance) can only make
+    the coarse search stop a block early, and then the block's first sample is checked.
+    """
 
     def __init__(self, Q: np.ndarray, R: np.ndarray) -> None:
-        S_T = R @ Q.T  # (groups, N): each group's S of eq. C2, row by row
-        self.n = S_T.shape[1]
-        self.base = np.concatenate([[0.0], np.cumsum(S_T[:, -1] + 1.0)[:-1]])  # each row above the one before
-        S_T += self.base[:, None]
-        self.flat = S_T.ravel()
-        self.offsets = np.arange(len(R)) * self.n
+        self.Q, self.R, self.n = Q, R, len(Q)
+        self.at = np.unique(np.r_[np.arange(0, self.n, COARSE), self.n - 1])  # the coarse samples
+        coarse = np.einsum("kj,nj->kn", R, Q[self.at])  # (pairs, coarse samples); no BLAS threads to wait on
+        self.lift = np.concatenate([[0.0], np.cumsum(coarse[:, -1] + 1.0)[:-1]])
+        self.flat = (coarse + self.lift[:, None]).ravel()  # increasing: each row above the last of the one before
+        self.start = np.arange(len(R)) * len(self.at)
+        self.block = np.arange(1, COARSE + 1)
 
-    def next_check(self, i: int, group_margin: np.ndarray) -> int:
-        """The first sample after i where some group of pairs may have used up its margin; n if none."""
-        pos = np.searchsorted(self.flat, self.flat[self.offsets + i] + group_margin, side="left")
-        return int((pos - self.offsets).min())
+    def next_check(self, i: int, pairs: np.ndarray, margin: np.ndarray) -> np.ndarray:
+        """Each pair's next sample to check after sample i, where its margin d_k - c_k was found (n: none).
+        A margin <= 0 (a violation, checking on) gives i + 1."""
+        R = self.R[pairs]
+        level = R @ self.Q[i] + margin
+        c = np.searchsorted(self.flat, level + self.lift[pairs]) - self.start[pairs]  # len(at): never reached
+        lo = self.at[np.minimum(c, len(self.at) - 1) - 1]  # the block (lo, at[c]] where S_k reaches the level
+        rows = np.minimum(lo[:, None] + self.block, self.n - 1)
+        reached = np.einsum("pbj,pj->pb", self.Q[rows], R) >= level[:, None]
+        out = rows[np.arange(len(rows)), np.argmax(reached, axis=1)]  # its first sample there (or the block's)
+        out[c >= len(self.at)] = self.n
+        out[margin <= 0.0] = i + 1
+        return np.maximum(out, i + 1)
 
 
 def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> Closest:
@@ -105,45 +137,86 @@ def _refine(model: CollisionModel, q: np.ndarray, lo: int, hi: int, start: int, 
         stride = max(1, stride // (REFINE_SAMPLES // 2))
 
 
+class _Checks:
+    """Each pair's checked samples and distances, in order, for the closest approach."""
+
+    def __init__(self, npairs: int) -> None:
+        self.rows: list[list[int]] = [[] for _ in range(npairs)]
+        self.d: list[list[float]] = [[] for _ in range(npairs)]
+
+    def add(self, i: int, pairs: list[int], d: list[float]) -> None:
+        for k, dk in zip(pairs, d):
+            if not self.rows[k] or self.rows[k][-1] != i:
+                self.rows[k].append(i)
+                self.d[k].append(dk)
+
+    def candidates(self, pairs: np.ndarray, count: int, n: int) -> list[tuple[float, int, int, int, int]]:
+        """The `count` smallest local minima of the pairs' checked distances, (d, pair, sample, and its
+        neighbouring checks lo, hi; after the last check: the last of the n samples): where a closer approach
+        between checks can hide. Pairs in order of their smallest checked distance, until that is above the
+        count-th candidate found."""
+        found: list[tuple[float, int, int, int, int]] = []
+        for k in sorted(pairs.tolist(), key=lambda k: min(self.d[k], default=np.inf)):
+            d, rows = self.d[k], self.rows[k]
+            if not d or (len(found) >= count and min(d) >= found[count - 1][0]):
+                break
+            for p, dp in enumerate(d):
+                if (p == 0 or dp <= d[p - 1]) and (p + 1 == len(d) or dp <= d[p + 1]):
+                    hi = rows[p + 1] if p + 1 < len(d) else n - 1
+                    found.append((dp, k, rows[p], rows[max(p - 1, 0)], hi))
+            found.sort()
+            del found[count:]
+        return found
+
+
+def _closest_approach(model: CollisionModel, q: np.ndarray, checks: _Checks, pairs: np.ndarray) -> Closest | None:
+    """The smallest distance of the pairs: each of the REFINE_CANDIDATES closest checked local minima refined
+    between its neighbouring checks (_refine), the closest of them."""
+    out: Closest | None = None
+    for _, k, i, lo, hi in checks.candidates(pairs, REFINE_CANDIDATES, len(q)):
+        found = _refine(model, q, lo, hi, i, k)
+        out = found if out is None or found.distance_m < out.distance_m else out
+    return out
+
+
 def sweep(model: CollisionModel, t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None = None,
           stop_at_violation: bool = True) -> Sweep:
-    """Check a motion (t (N,), q, qd, qdd (N, 8)) by conservative advancement (eq. C2-C3)."""
-    group, R = pair_groups(model)
-    bounds = _Bounds(joint_travel(t, qd, qdd), R)
-    order = np.argsort(group, kind="stable")  # pairs by group, for each group's smallest margin
-    starts = np.flatnonzero(np.r_[True, np.diff(group[order]) != 0])
-    kinds = {kind: np.flatnonzero(model.is_self == kind) for kind in (True, False)}
-    n = len(t)
-    checked: list[int] = []
-    best = {True: (np.inf, -1, -1), False: (np.inf, -1, -1)}  # self?: (distance, position in `checked`, pair)
+    """Check a motion (t (N,), q, qd, qdd (N, 8)) by conservative advancement, pair by pair (eq. C2-C3).
+
+    Guarantee: pair k checked at sample i with margin m = d_k - c_k > 0 is next checked at the first sample j
+    with S_jk - S_ik >= m, or earlier; by eq. C1-C2 no sample between i and j is closer than c_k. The first sample
+    where any pair is closer than it must be is therefore always checked, and there all pairs are computed, so
+    `violation` is the one a check of every pair at every sample finds.
+    """
+    n, npairs = len(t), len(model.pairs)
+    if n == 0 or npairs == 0:
+        return Sweep(None, None, None, 0)
+    advance = _Advance(joint_travel(t, qd, qdd), model.levers)
+    due = np.zeros(npairs, dtype=np.int64)  # each pair's next check
+    early = np.zeros(npairs)  # and the sample from which it is computed with another pair's check
+    checks = _Checks(npairs)
     violation = None
-    i = 0
-    while i < n:
-        d = model.distances(q[i])
-        checked.append(i)
-        for kind, idx in kinds.items():
-            if len(idx):
-                k = int(idx[np.argmin(d[idx])])
-                if d[k] < best[kind][0]:
-                    best[kind] = (float(d[k]), len(checked) - 1, k)
-        margin = d - model.required
-        if (margin <= 0.0).any():
-            violation = violation or (i, int(np.argmin(margin)))
+    checked = 0
+    while True:
+        i = int(due.min())
+        if i >= n:
+            break
+        pairs = np.flatnonzero(early <= i)  # due now, or nearly: one placement update for all of them
+        ks = pairs.tolist()
+        d = model.pair_distances(q[i], ks)
+        checks.add(i, ks, d)
+        checked += 1
+        margin = np.subtract(d, model.required[pairs])
+        if violation is None and margin.min() <= 0.0:
+            full = model.distances(q[i])  # every pair here, for the one closest to its limit
+            violation = (i, int(np.argmin(full - model.required)))
+            checks.add(i, list(range(npairs)), full.tolist())
             if stop_at_violation:
                 break
-            i += 1
-            continue
-        i = max(bounds.next_check(i, np.minimum.reduceat(margin[order], starts)), i + 1)
-    out = {}
-    for kind in (True, False):
-        _, pos, k = best[kind]
-        if pos < 0:
-            out[kind] = None
-            continue
-        lo = checked[pos - 1] if pos > 0 else checked[pos]
-        hi = checked[pos + 1] if pos + 1 < len(checked) else checked[pos]
-        out[kind] = _refine(model, q, lo, hi, checked[pos], k)
-    return Sweep(out[False], out[True], violation, len(checked))
+        due[pairs] = nxt = advance.next_check(i, pairs, margin)
+        early[pairs] = np.where(nxt < n, nxt - BATCH * (nxt - i), n)  # a pair clear to the end stays out
+    return Sweep(_closest_approach(model, q, checks, np.flatnonzero(~model.is_self)),
+                 _closest_approach(model, q, checks, np.flatnonzero(model.is_self)), violation, checked)
 
 
 def collision_error(model: CollisionModel, result: Sweep, t: np.ndarray, q: np.ndarray, where: Where,
