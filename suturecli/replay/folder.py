@@ -4,6 +4,7 @@ and the task it was made from (summary.json's `task`: a bundled task of that nam
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ from .scene_data import Log
 LOGS = ("run.csv", "sim.csv", "plan.csv")  # one folder holds one; a run folder may also be a recovery's
 JOINTS = [f"q{i}" for i in range(1, 9)]
 TIP = ["tip_x_m", "tip_y_m", "tip_z_m"]
+LOG_CHUNK_ROWS = 4096  # lines of a log parsed at a time
 
 
 def find_log(folder: Path) -> Path:
@@ -28,9 +30,39 @@ def find_log(folder: Path) -> Path:
     raise TaskError(f"DIR: {folder} holds none of {', '.join(LOGS)} (a plan, sim or run folder)")
 
 
+def _row_bound(path: Path) -> int:
+    """At least the number of rows below the header (the lines of the file, counted in 1 MiB blocks)."""
+    lines = 0
+    with path.open("rb") as fh:
+        while block := fh.read(1 << 20):
+            lines += block.count(b"\n")
+    return lines + 1
+
+
+def _read_rows(path: Path, usecols: list[int], phase_col: int) -> tuple[np.ndarray, list[str]]:
+    """(numbers (N, len(usecols)), phase of each row) of a log, LOG_CHUNK_ROWS lines parsed at a time into one
+    array: a 20-throw plan.csv (49 MB) read whole by np.loadtxt costs twice its numbers in parser buffers."""
+    data = np.empty((_row_bound(path), len(usecols)))
+    phases: list[str] = []
+    names: dict[str, str] = {}  # one str object per phase name, not one per row
+    n = 0
+    with path.open(newline="", encoding="utf-8") as fh:
+        next(fh, None)
+        while lines := list(itertools.islice(fh, LOG_CHUNK_ROWS)):
+            try:
+                block = np.loadtxt(lines, delimiter=",", usecols=usecols, dtype=float, ndmin=2)
+                phase = np.loadtxt(lines, delimiter=",", usecols=phase_col, dtype=str, ndmin=1)
+            except ValueError as exc:
+                raise TaskError(f"{path}: unreadable row after row {n} ({exc})") from None
+            data[n:n + len(block)] = block
+            phases.extend(names.setdefault(str(p), str(p)) for p in phase)
+            n += len(block)
+    return data[:n], phases
+
+
 def read_log(path: Path) -> Log:
     """The rows of plan.csv / sim.csv / run.csv (floats exactly as written; numpy's C parser: 40 000 rows in
-    a fraction of a second)."""
+    a fraction of a second); q, tip and the wrench are views of one array of the numbers read."""
     kind = path.stem
     with path.open(newline="", encoding="utf-8") as fh:
         header = next(csv.reader(fh), [])
@@ -38,23 +70,20 @@ def read_log(path: Path) -> Log:
     missing = [c for c in ["t_s", *JOINTS, *TIP, "tip_error_m", "rcm_error_m", "phase"] if c not in col]
     if missing:
         raise TaskError(f"{path}: missing column {missing[0]}")
+    force = "needle_force_N" in col
     names = ["t_s", *JOINTS, *TIP, "tip_error_m", "rcm_error_m"]
-    if "needle_force_N" in col:
-        names += ["needle_force_N", "needle_fx_N", "needle_fy_N", "needle_fz_N"]
-    try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=[col[n] for n in names], dtype=float, ndmin=2)
-        phase = np.loadtxt(path, delimiter=",", skiprows=1, usecols=col["phase"], dtype=str, ndmin=1)
-    except ValueError as exc:
-        raise TaskError(f"{path}: unreadable row ({exc})") from None
+    names += ["needle_force_N", "needle_fx_N", "needle_fy_N", "needle_fz_N"] if force else []
+    data, phase = _read_rows(path, [col[n] for n in names], col["phase"])
     if len(data) == 0:
         raise TaskError(f"{path}: no rows")
-    c = {n: data[:, i] for i, n in enumerate(names)}
-    force = c.get("needle_force_N")
-    wrench = np.stack([c[n] for n in ("needle_fx_N", "needle_fy_N", "needle_fz_N")], axis=1) if force is not None \
-        else None
-    return Log(kind=kind, t_s=c["t_s"], q=np.stack([c[n] for n in JOINTS], axis=1),
-               tip=np.stack([c[n] for n in TIP], axis=1), tip_error_m=c["tip_error_m"], rcm_error_m=c["rcm_error_m"],
-               phase=[str(p) for p in phase], needle_force_N=force, needle_wrench=wrench)
+
+    def cols(first: str, count: int = 1) -> np.ndarray:  # views of the one array read: no copies
+        i = names.index(first)
+        return data[:, i] if count == 1 else data[:, i:i + count]
+
+    return Log(kind=kind, t_s=cols("t_s"), q=cols("q1", 8), tip=cols(TIP[0], 3), tip_error_m=cols("tip_error_m"),
+               rcm_error_m=cols("rcm_error_m"), phase=phase, needle_force_N=cols("needle_force_N") if force else None,
+               needle_wrench=cols("needle_fx_N", 3) if force else None)
 
 
 def read_summary(folder: Path) -> dict[str, Any]:

@@ -146,7 +146,8 @@ def scene_objects(loaded: Any) -> dict[str, Any]:
 
 
 def replay_data(log: Log, loaded: Any, robot: Any, planned_tip: np.ndarray, title: str) -> dict[str, Any]:
-    """Everything the page needs, JSON-ready. q is shipped whole (every CSV row, exact floats)."""
+    """Everything the page needs, JSON-ready but for t (N,) and q (its 8 columns): float arrays, shipped whole
+    (every CSV row, exact floats) as base64 by the page, never as lists of Python floats (9 per row)."""
     t = log.t_s
     idx = decimate(t, PATH_POINTS)
     pidx = decimate(planned_tip, PATH_POINTS)
@@ -158,8 +159,8 @@ def replay_data(log: Log, loaded: Any, robot: Any, planned_tip: np.ndarray, titl
         "title": title,
         "kind": log.kind,
         "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
-        "t": (t - t[0]).tolist(),
-        "q": [log.q[:, i].tolist() for i in range(log.q.shape[1])],
+        "t": t - t[0],
+        "q": [log.q[:, i] for i in range(log.q.shape[1])],
         "phases": phase_spans(t - t[0], log.phase),
         "robot": robot_data(robot),
         "scene": scene_objects(loaded),
