@@ -45,13 +45,26 @@ class Sweep(NamedTuple):
 
 def joint_travel(t: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.ndarray:
     """(N, nv) Q of eq. C2: a bound on each joint's travel |dq_j| since the first sample [rad]; the pairs'
-    S = Q R^T (each interval's speed bound taken joint by joint, which only enlarges S)."""
+    S = Q R^T (each interval's speed bound taken joint by joint, which only enlarges S).
+
+    Built in one (N, nv) array plus one temporary: a 20-throw plan has 224 000 samples.
+    """
     dt = np.diff(t)
     if len(dt) == 0:
         return np.zeros((len(t), qd.shape[1]))
-    pad = np.append(dt, dt[-1])[:, None]
-    a = np.abs(qd) if qdd is None else np.abs(qd) + 0.5 * np.abs(qdd) * pad
-    return np.vstack([np.zeros((1, a.shape[1])), np.cumsum(dt[:, None] * np.maximum(a[:-1], a[1:]), axis=0)])
+    a = np.abs(qd)
+    if qdd is not None:
+        half = np.abs(qdd)
+        half *= 0.5
+        half *= np.append(dt, dt[-1])[:, None]
+        a += half
+        del half
+    Q = np.empty_like(a)
+    Q[0] = 0.0
+    np.maximum(a[:-1], a[1:], out=Q[1:])
+    Q[1:] *= dt[:, None]
+    np.cumsum(Q[1:], axis=0, out=Q[1:])
+    return Q
 
 
 def pair_groups(model: CollisionModel) -> tuple[np.ndarray, np.ndarray]:
@@ -61,21 +74,35 @@ def pair_groups(model: CollisionModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Bounds:
-    """S of eq. C2 per group, laid end to end in one increasing array, so that the next sample of every
-    group (eq. C3) is one search."""
+    """S of eq. C2 per group, each row raised above the one before, so that the next sample of every group
+    (eq. C3) is one search over the rows laid end to end.
+
+    S is computed for a window of samples after the current one, doubled until some group's margin runs out
+    in it: the whole (groups, N) S of a 20-throw plan is over 100 MB. The numbers are those of the whole S.
+    """
+
+    WINDOW = 128  # samples of the first window of each search
 
     def __init__(self, Q: np.ndarray, R: np.ndarray) -> None:
-        S_T = R @ Q.T  # (groups, N): each group's S of eq. C2, row by row
-        self.n = S_T.shape[1]
-        self.base = np.concatenate([[0.0], np.cumsum(S_T[:, -1] + 1.0)[:-1]])  # each row above the one before
-        S_T += self.base[:, None]
-        self.flat = S_T.ravel()
-        self.offsets = np.arange(len(R)) * self.n
+        self.Q, self.R, self.n = Q, R, len(Q)
+        self.base = np.concatenate([[0.0], np.cumsum(self._S(self.n - 1, self.n)[:, -1] + 1.0)[:-1]])
+
+    def _S(self, a: int, b: int) -> np.ndarray:
+        """(groups, b - a) S of samples a..b-1."""
+        return self.R @ self.Q[a:b].T
 
     def next_check(self, i: int, group_margin: np.ndarray) -> int:
         """The first sample after i where some group of pairs may have used up its margin; n if none."""
-        pos = np.searchsorted(self.flat, self.flat[self.offsets + i] + group_margin, side="left")
-        return int((pos - self.offsets).min())
+        width = self.WINDOW
+        while True:
+            b = min(self.n, i + width)
+            S = self._S(i, b)
+            S += self.base[:, None]
+            offsets = np.arange(len(S)) * (b - i)
+            pos = np.searchsorted(S.ravel(), S[:, 0] + group_margin, side="left") - offsets
+            if (pos < b - i).any() or b == self.n:
+                return i + int(pos.min())
+            width *= 2
 
 
 def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> Closest:
