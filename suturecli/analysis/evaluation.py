@@ -42,16 +42,20 @@ class Evaluation(NamedTuple):
 
 
 def evaluate_motion(
-    plan: Plan, kin: Kinematics, t: np.ndarray, q: np.ndarray, tip_d: np.ndarray | None = None
+    plan: Plan, kin: Kinematics, t: np.ndarray, q: np.ndarray, tip_d: np.ndarray | None = None,
+    trace: ToolTrace | None = None, tip_error: np.ndarray | None = None,
 ) -> Evaluation:
     """Summary metrics, the tool trace, the tip error and the in-body flag of joints q (N, 8) sampled at t.
 
-    The RCM metrics (and `body_wall_error_max_m`) cover the samples with the instrument in the body.
+    The RCM metrics (and `body_wall_error_max_m`) cover the samples with the instrument in the body. trace
+    and tip_error: those of q when the caller has them already (computed here otherwise; tip_d, the planned
+    tip at t, defaults to the plan's).
     """
-    if tip_d is None:
-        tip_d = planned_tip_at(plan, t)
-    trace = trace_tool(kin, q, plan.tip_in_jaw, plan.trocar)
-    tip_err = np.linalg.norm(trace.tip - tip_d, axis=1)
+    if trace is None:
+        trace = trace_tool(kin, q, plan.tip_in_jaw, plan.trocar)
+    if tip_error is None:
+        tip_d = planned_tip_at(plan, t) if tip_d is None else tip_d
+        tip_error = np.linalg.norm(trace.tip - tip_d, axis=1)
     seg = segment_at(plan, t)
     throws: list[ThrowMetrics] = []
     for si, s in enumerate(plan.segments):
@@ -68,7 +72,7 @@ def evaluate_motion(
         )
     lim = plan.robot.limits
     margin, jm = joint_limit_margin(q, lim.lower, lim.upper)
-    tip_max, tip_rms = error_stats(tip_err)
+    tip_max, tip_rms = error_stats(tip_error)
     body = body_wall(plan, trace, q)
     rcm_max, rcm_rms = error_stats(trace.rcm_error[body.in_body]) if body.in_body.any() else (0.0, 0.0)
     comp = [len(e) for s in plan.segments for e in s.comp_errors]
@@ -92,7 +96,7 @@ def evaluate_motion(
         "phase_durations_s": phase_durations(plan),
         "throws": [m._asdict() for m in throws],
     }
-    return Evaluation(summary, trace, tip_err, body.in_body)
+    return Evaluation(summary, trace, tip_error, body.in_body)
 
 
 class BodyWall(NamedTuple):

@@ -6,9 +6,20 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..model.kinematics import Kinematics
+from ..model.kinematics import POSE_CHUNK, Kinematics
 from ..planning.arc import Arc
 from ..planning.body import centreline_distance
+
+TRACE_CHUNK = 4 * POSE_CHUNK  # samples traced at a time
+
+
+class ShaftTrace(NamedTuple):
+    """The needle tip, the shaft and the RCM error per sample: what plan.csv and the plan's figures show."""
+
+    tip: np.ndarray  # (N, 3) needle tip [m]
+    p_P: np.ndarray  # (N, 3) shaft start
+    p_tool: np.ndarray  # (N, 3) shaft end (wrist-pitch axis)
+    rcm_error: np.ndarray  # (N,) distance from the trocar to the instrument's centre line [m]
 
 
 class ToolTrace(NamedTuple):
@@ -22,15 +33,31 @@ class ToolTrace(NamedTuple):
     p_jaw: np.ndarray  # (N, 3) jaw tip
     R_jaw: np.ndarray  # (N, 3, 3) jaw frame
 
+    def shaft(self) -> ShaftTrace:
+        """The tip, shaft and RCM error alone (10 of the 25 numbers a sample: the wrist and jaw frames are
+        needed only to evaluate the motion)."""
+        return ShaftTrace(self.tip, self.p_P, self.p_tool, self.rcm_error)
+
 
 def trace_tool(kin: Kinematics, q: np.ndarray, tip_in_jaw: np.ndarray, trocar: np.ndarray) -> ToolTrace:
-    """Instrument points, needle tip and RCM error of every sample of q (N, 8) by full forward kinematics."""
-    poses = kin.poses(np.atleast_2d(q))
-    p_P, p_tool, p_yaw, p_jaw, R_jaw = (poses.p_base_P, poses.p_base_tool, poses.p_base_yaw, poses.p_base_jaw,
-                                        poses.R_base_jaw)
-    tip = p_jaw + R_jaw @ tip_in_jaw
-    rcm = centreline_distance(trocar, p_P, p_tool, p_yaw, p_jaw)
-    return ToolTrace(tip, p_P, p_tool, rcm, p_yaw, p_jaw, R_jaw)
+    """Instrument points, needle tip and RCM error of every sample of q (N, 8) by full forward kinematics.
+
+    TRACE_CHUNK samples at a time into the arrays returned: the whole-motion temporaries (the flange frames
+    `poses` also gives, the RCM error's segment arithmetic) of a 20-throw plan would be over 60 MB.
+    """
+    q = np.atleast_2d(q)
+    n = len(q)
+    out = ToolTrace(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)),
+                    np.empty((n, 3)), np.empty((n, 3, 3)))
+    for a in range(0, n, TRACE_CHUNK):
+        b = min(n, a + TRACE_CHUNK)
+        poses = kin.poses(q[a:b])
+        out.p_P[a:b], out.p_tool[a:b], out.p_yaw[a:b] = poses.p_base_P, poses.p_base_tool, poses.p_base_yaw
+        out.p_jaw[a:b], out.R_jaw[a:b] = poses.p_base_jaw, poses.R_base_jaw
+        out.tip[a:b] = poses.p_base_jaw + poses.R_base_jaw @ tip_in_jaw
+        out.rcm_error[a:b] = centreline_distance(trocar, poses.p_base_P, poses.p_base_tool, poses.p_base_yaw,
+                                                 poses.p_base_jaw)
+    return out
 
 
 class ThrowMetrics(NamedTuple):

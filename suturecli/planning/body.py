@@ -107,10 +107,15 @@ def lowest_wall_height(body: Body, p_P: np.ndarray, p_tool: np.ndarray, p_yaw: n
 
 
 def insertion_depth(trocar: np.ndarray, p_P: np.ndarray, p_tool: np.ndarray) -> np.ndarray:
-    """(N,) how far the wrist-pitch axis is past the trocar along the shaft [m] (negative: not yet in)."""
-    axis = p_tool - p_P
-    length = np.linalg.norm(axis, axis=1)
-    return np.einsum("ij,ij->i", p_tool - trocar, axis) / length
+    """(N,) how far the wrist-pitch axis is past the trocar along the shaft [m] (negative: not yet in).
+
+    CHUNK_ROWS rows at a time: the (N, 3) temporaries of a long motion are several times its result."""
+    out = np.empty(len(p_P))
+    for a in range(0, len(p_P), CHUNK_ROWS):
+        P, tool = p_P[a:a + CHUNK_ROWS], p_tool[a:a + CHUNK_ROWS]
+        axis = tool - P
+        out[a:a + CHUNK_ROWS] = np.einsum("ij,ij->i", tool - trocar, axis) / np.linalg.norm(axis, axis=1)
+    return out
 
 
 class BodyMonitor:
