@@ -80,6 +80,13 @@ def envelope(t: np.ndarray, y: np.ndarray, buckets: int = SCREEN_BUCKETS) -> tup
     return t[idx], y[idx]
 
 
+def plot_series(ax: Any, t: np.ndarray, y: np.ndarray, **style: Any) -> Any:
+    """A time series drawn as the screen shows it: one line through its `envelope` (every bucket's extremes,
+    so a spike of one sample still shows); returns the line. Every time series of every figure goes through
+    here: a line of every 1 kHz sample of a long plan costs matplotlib tens of MB and draws no differently."""
+    return ax.plot(*envelope(t, y), **style)[0]
+
+
 def legend_outside(ax: Any, **kw: Any) -> None:
     """The axes' legend to the right of the data, without duplicate labels."""
     handles, labels = ax.get_legend_handles_labels()
@@ -114,8 +121,7 @@ def error_panel(ax: Any, t: np.ndarray, err_m: np.ndarray, limit_m: float | None
     y = np.maximum(np.asarray(err_m, dtype=float) * 1e3, floor)
     if shown is not None:
         y = np.where(shown, y, np.nan)
-    td, yd = envelope(t, y)
-    ax.plot(td, yd, lw=0.9, color=colour, label=label)
+    yd = plot_series(ax, t, y, lw=0.9, color=colour, label=label).get_ydata()
     ax.set_yscale("log")
     finite = yd[np.isfinite(yd)]
     top = max(float(finite.max()) if len(finite) else floor, (limit_m or 0.0) * 1e3)
@@ -158,8 +164,7 @@ def draw_joints(t: np.ndarray, series: list[tuple[str, np.ndarray, dict[str, Any
         ax.axhspan(lo - pad, lo, color=BAND_COLOUR, lw=0, zorder=0.5, label="beyond the limit" if j == 0 else None)
         ax.axhspan(hi, hi + pad, color=BAND_COLOUR, lw=0, zorder=0.5)
         for label, q, style in series:
-            td, yd = envelope(t, np.degrees(q[:, j]))
-            ax.plot(td, yd, label=label if j == 0 else None, **style)
+            plot_series(ax, t, np.degrees(q[:, j]), label=label if j == 0 else None, **style)
         ax.plot(t[k[j]], np.degrees(series[0][1][k[j], j]), "o", ms=4, mfc="none", color="tab:red",
                 label="least margin of the joint" if j == 0 else None)
         ax.set_ylim(lo - pad, hi + pad)

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.metrics import ToolTrace
+from ..analysis.metrics import ShaftTrace
 from ..planning.planner import Plan
-from .kit import error_panel, integer_ticks, joint_figure, legend_outside, new_figure, phase_spans, save
+from .kit import error_panel, integer_ticks, joint_figure, legend_outside, new_figure, phase_spans, plot_series, save
 from .pool import FigureJob
 
 PLAN_FIGURES = ("scene.png", "errors.png", "joints.png", "compensation.png", "sequence.png")
@@ -83,7 +83,7 @@ def figure_compensation(plan: Plan, path: Path) -> Path:
     return save(fig, path, dpi=120)
 
 
-def figure_sequence(plan: Plan, trace: ToolTrace, path: Path) -> Path:
+def figure_sequence(plan: Plan, trace: ShaftTrace, path: Path) -> Path:
     """The surgical sequence over time: how far the wrist is past the trocar, and the wrist angles."""
     from ..planning.body import insertion_depth
 
@@ -93,14 +93,14 @@ def figure_sequence(plan: Plan, trace: ToolTrace, path: Path) -> Path:
     cannula = plan.loaded.task.docking.cannula_m
     for ax in (ax1, ax2):
         phase_spans(ax, plan.t, plan.phase, label=ax is ax1)
-    ax1.plot(plan.t, depth * 1e3, color="k", lw=1.2, label="wrist-pitch axis past the trocar")
+    plot_series(ax1, plan.t, depth * 1e3, color="k", lw=1.2, label="wrist-pitch axis past the trocar")
     ax1.axhline(0.0, color="tab:red", lw=1.0, label="trocar (body wall)")
     ax1.axhline(cannula * 1e3, color="tab:red", ls="--", lw=1.0, label=f"cannula ({cannula * 1e3:.0f} mm)")
     ax1.set_ylabel("depth [mm]")
     ax1.set_title(f"{plan.loaded.name}: dock -> insert -> suture -> retract -> dock")
     lim = np.degrees(plan.robot.limits.upper[6])
     for j, name in ((6, "wrist pitch q7"), (7, "wrist yaw q8")):
-        ax2.plot(plan.t, np.degrees(plan.q[:, j]), lw=1.1, label=name)
+        plot_series(ax2, plan.t, np.degrees(plan.q[:, j]), lw=1.1, label=name)
     for s in (-1.0, 1.0):
         ax2.axhline(s * lim, color="tab:red", ls="--", lw=1.0, label=f"wrist limits +-{lim:.0f} deg")
     ax2.set_ylim(-1.15 * lim, 1.15 * lim)
@@ -112,7 +112,7 @@ def figure_sequence(plan: Plan, trace: ToolTrace, path: Path) -> Path:
     return save(fig, path, dpi=120)
 
 
-def plan_figure_jobs(plan: Plan, trace: ToolTrace, tip_err: np.ndarray, in_body: np.ndarray,
+def plan_figure_jobs(plan: Plan, trace: ShaftTrace, tip_err: np.ndarray, in_body: np.ndarray,
                      folder: Path) -> list[FigureJob]:
     """Every plan figure as a (relative cost, draw) job writing into folder (costs measured on three-throw)."""
     from .scene import figure_scene

@@ -11,6 +11,7 @@ its figures too, so every figure is always written.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import sys
@@ -75,6 +76,11 @@ class FigureDrawing:
     def finish(self) -> list[Path]:
         """Draw this process's share, wait for the child's (redrawing it here if the child failed); the paths."""
         out: dict[int, Path | None] = dict(zip(self._mine, _draw([self._jobs[k] for k in self._mine])))
+        # A drawn figure is a web of reference cycles (artists, the canvas and its pixels, the parse errors of
+        # mathtext tick labels with the frames that drew them, and through those frames the plan's traces):
+        # freed now, while the child still draws, not at the collector's next full pass (a 20-throw plan's
+        # view.html would read its log on top of 60 MB of them).
+        gc.collect()
         if self._theirs:
             got: list[str | None] | None = None
             try:

@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.metrics import ToolTrace
+from ..analysis.metrics import ShaftTrace
 from ..model.geometry import plane_basis
+from ..model.kinematics import Kinematics
 from ..planning.planner import Plan
 from ..planning.segment import INSERT, RETRACT, SUTURE, TRANSFER
 from ..spec.task import surface_point, unit_normal
@@ -44,21 +45,22 @@ def _body_wall(ax: Any, plan: Plan) -> None:
     ax.plot_surface(pts[0], pts[1], pts[2], color="tab:red", alpha=0.08, linewidth=0)
 
 
-def _needle_snapshots(plan: Plan, q: np.ndarray, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(needle points, jaw polyline P_tool -> yaw axis -> jaw tip) at `count` instants, by forward kinematics."""
-    from ..model.kinematics import Kinematics, needle_points
+def _needle_snapshots(plan: Plan, rows: np.ndarray, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(needle points, jaw polyline P_tool -> yaw axis -> jaw tip) at `count` of the plan's samples `rows`,
+    evenly spread, by forward kinematics."""
+    from ..model.kinematics import needle_points
 
     kin = Kinematics(plan.robot)
     body = needle_points(plan.loaded.task.needle)
     out = []
-    for k in np.linspace(0, len(q) - 1, count).astype(int):
-        pose = kin.pose(q[k])
+    for k in rows[np.linspace(0, len(rows) - 1, count).astype(int)]:
+        pose = kin.pose(plan.q[k])
         out.append((pose.p_base_jaw + body @ pose.R_base_jaw.T,
                     np.stack([pose.p_base_tool, pose.p_base_yaw, pose.p_base_jaw])))
     return out
 
 
-def _overview(ax: Any, plan: Plan, trace: ToolTrace) -> None:
+def _overview(ax: Any, plan: Plan, trace: ShaftTrace) -> None:
     centre = np.mean([a.center for a in plan.arcs], axis=0)
     size = 0.6 * float(np.linalg.norm(trace.p_P[0] - centre))
     mid = 0.5 * (centre + trace.p_P[0])
@@ -69,7 +71,8 @@ def _overview(ax: Any, plan: Plan, trace: ToolTrace) -> None:
     for k in np.linspace(0, len(trace.tip) - 1, 13).astype(int):
         colour = colours.get(int(plan.phase[min(k, len(plan.phase) - 1)]), "0.35")
         ax.plot(*np.stack([trace.p_P[k], trace.p_tool[k]]).T, color=colour, lw=0.9, alpha=0.8)
-    ax.plot(*np.stack([trace.p_P[0], trace.p_tool[0], trace.p_jaw[0]]).T, color="k", lw=2.2, label="dock pose")
+    dock = Kinematics(plan.robot).pose(plan.q[0])
+    ax.plot(*np.stack([dock.p_base_P, dock.p_base_tool, dock.p_base_jaw]).T, color="k", lw=2.2, label="dock pose")
     line = next(s.line for s in plan.segments if s.line is not None)
     depth = float((trace.p_tool[len(trace.tip) // 2] - plan.trocar) @ line.u)
     ax.plot(*np.stack([line.point(-0.12), line.point(depth)]).T, color="tab:green", ls="--", lw=1.2,
@@ -87,7 +90,7 @@ def _overview(ax: Any, plan: Plan, trace: ToolTrace) -> None:
                  "the patient, the obstacles and the closest approach", fontsize=9)
 
 
-def _at_work(ax: Any, plan: Plan, trace: ToolTrace) -> None:
+def _at_work(ax: Any, plan: Plan, trace: ShaftTrace) -> None:
     task = plan.loaded.task
     r = task.needle.radius
     near = plan.phase == SUTURE
@@ -95,7 +98,7 @@ def _at_work(ax: Any, plan: Plan, trace: ToolTrace) -> None:
     span = max(1.6 * r, 0.6 * float(np.max(np.ptp(work, axis=0))))
     centre = 0.5 * (work.min(axis=0) + work.max(axis=0)) + 0.8 * r * unit_normal(task)
     ax.plot_surface(*_patch(centre, unit_normal(task), span, surface_point(task)), color=TISSUE, alpha=0.18)
-    for needle_pts, jaw in _needle_snapshots(plan, plan.q[near], 7 * len(task.stitches)):
+    for needle_pts, jaw in _needle_snapshots(plan, np.flatnonzero(near), 7 * len(task.stitches)):
         ax.plot(*needle_pts.T, color="0.55", lw=0.8, alpha=0.7, axlim_clip=True)
         ax.plot(*jaw.T, color="0.15", lw=2.0, axlim_clip=True)
     for i, arc in enumerate(plan.arcs):
@@ -119,7 +122,7 @@ def _at_work(ax: Any, plan: Plan, trace: ToolTrace) -> None:
     ax.set_title("the needle at work (throws only)", fontsize=9)
 
 
-def _section(ax: Any, plan: Plan, trace: ToolTrace, i: int) -> None:
+def _section(ax: Any, plan: Plan, trace: ShaftTrace, i: int) -> None:
     """Throw i in its stitch plane: along the stitch (b1) against height above the surface (t), in mm."""
     arc = plan.arcs[i]
     st = plan.loaded.task.stitches[i]
@@ -138,7 +141,7 @@ def _section(ax: Any, plan: Plan, trace: ToolTrace, i: int) -> None:
     ax.axhline(0.0, color="#b05050", lw=1.0)
     th = np.linspace(arc.theta_entry, arc.theta_end, 200)
     ax.plot(*uv(arc.point(th)), **IDEAL, label="ideal arc")
-    ax.plot(*uv(trace.tip[rows]), **TIP, label="needle tip")
+    ax.plot(*uv(thin(trace.tip[rows])), **TIP, label="needle tip")
     for p, colour, name in ((f, "tab:green", "entry"), (g, "tab:purple", "exit")):
         ax.plot(*uv(p), "o", color=colour, ms=5, label=name)
     heights = uv(trace.tip[rows])[1]
@@ -157,7 +160,7 @@ def _section(ax: Any, plan: Plan, trace: ToolTrace, i: int) -> None:
     ax.grid(True, alpha=0.3)
 
 
-def figure_scene(plan: Plan, trace: ToolTrace, path: Path) -> Path:
+def figure_scene(plan: Plan, trace: ShaftTrace, path: Path) -> Path:
     """The plan's scene: overview, the needle at work, and each throw's cross-section (up to MAX_SECTIONS)."""
     n = len(plan.arcs)
     shown = min(n, MAX_SECTIONS)

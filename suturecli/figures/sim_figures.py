@@ -11,7 +11,7 @@ from ..model.robot import JOINT_NAMES
 from ..planning.segment import SUTURE
 from ..sim.results import Evaluated
 from ..sim.runner import SimResult
-from .kit import envelope, joint_figure, legend_outside, new_figure, save
+from .kit import joint_figure, legend_outside, new_figure, plot_series, save
 from .pool import FigureJob
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ def plot_tracking(result: SimResult, path: Path) -> Path:
     log = result.log
     fig, axes = _joint_grid("joint tracking error of computed torque (eq. 18), q_d - q")
     for j, ax in enumerate(axes):
-        ax.plot(*envelope(log.t, (log.q_d[:, j] - log.q[:, j]) * 1e3), lw=0.7)
+        plot_series(ax, log.t, (log.q_d[:, j] - log.q[:, j]) * 1e3, lw=0.7)
         ax.set_title(JOINT_NAMES[j], fontsize=9)
         ax.set_ylabel("mrad", fontsize=8)
         ax.grid(True, alpha=0.3)
@@ -69,7 +69,7 @@ def plot_torques(result: SimResult, effort: np.ndarray, path: Path) -> Path:
     log = result.log
     fig, axes = _joint_grid("joint torques against the effort limits (red dashed)")
     for j, ax in enumerate(axes):
-        ax.plot(*envelope(log.t, log.tau[:, j]), lw=0.7)
+        plot_series(ax, log.t, log.tau[:, j], lw=0.7)
         for s in (-1.0, 1.0):
             ax.axhline(s * effort[j], color="tab:red", ls="--", lw=0.8)
         sat = log.saturated[:, j]
@@ -95,8 +95,8 @@ def plot_tissue(result: SimResult, ev: Evaluated, path: Path) -> Path | None:
     force = np.linalg.norm(log.wrench[shown, :3], axis=1)
     fig = new_figure((10, 5.8))
     ax_f, ax_a = fig.subplots(2, 1, sharex=True)
-    ax_f.plot(*envelope(t, force), lw=0.9, color="C0", label="|force| on the needle")
-    ax_a.plot(*envelope(t, log.swept_area[shown] * 1e6), lw=0.9, color="C1", label="area swept off the track")
+    plot_series(ax_f, t, force, lw=0.9, color="C0", label="|force| on the needle")
+    plot_series(ax_a, t, log.swept_area[shown] * 1e6, lw=0.9, color="C1", label="area swept off the track")
     for ax in (ax_f, ax_a):
         for i, te in enumerate(ev.entries_s):
             ax.axvline(te, color="g", ls="--", lw=0.8, label="tip enters the tissue" if i == 0 else None)
