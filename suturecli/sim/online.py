@@ -17,6 +17,7 @@ det J for eq. 22 (a 5x5 one for the line task). `tests/test_sim_online.py` check
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import eigenpy
@@ -122,6 +123,10 @@ class TaskController:
         n_steps = len(self.tref.p_tool)
         refs = np.ascontiguousarray(np.hstack([self.tref.p_tool, self.tref.v_tool, self.tref.R_jaw.reshape(n_steps, 9),
                                                self.jref.qd[:, 5:], self.tref.line_normals.reshape(n_steps, 6)]))
+        # From here on the tool reference is these rows (its targets as views of them): one copy of every step's
+        # numbers, not two (a 20-throw run: 28 MB).
+        self.tref = dataclasses.replace(self.tref, p_tool=refs[:, 0:3], v_tool=refs[:, 3:6],
+                                        R_jaw=refs[:, 6:15].reshape(n_steps, 3, 3))
         qdd_ff = self.jref.qdd
         cx, cy, cz = self.trocar.tolist()
         k1, k2, p_s, dt = self.k1, self.k2, self.p_s, self.dt

@@ -45,15 +45,18 @@ def evaluate_sim(plan: Plan, settings: SimSettings, result: SimResult, limits: d
     """Summary with the plan's keys (over t >= 0: motion and settle) plus the simulation's own figures."""
     kin = Kinematics(plan.robot)
     log = result.log
-    moving = log.t >= plan.t[0]
-    lead = ~moving
-    if moving.sum() >= 2:
-        summary, trace_m, tip_err_m, _ = evaluate_motion(plan, kin, log.t[moving], log.q[moving])
+    # One trace of every row (the lead-in, then the motion: the rows from m on); the motion's metrics are
+    # taken on views of it, not on copies of its rows and a second trace joined to the first.
+    trace = trace_tool(kin, log.q, plan.tip_in_jaw, plan.trocar)
+    tip_err = np.linalg.norm(trace.tip - planned_tip_at(plan, log.t), axis=1)
+    m = int(np.searchsorted(log.t, plan.t[0]))
+    moving = slice(m, None)
+    if len(log.t) - m >= 2:
+        summary = evaluate_motion(plan, kin, log.t[moving], log.q[moving], trace=_rows(trace, moving),
+                                  tip_error=tip_err[moving]).summary
     else:  # diverged before the motion began
-        summary, trace_m, tip_err_m = {}, None, None
-    trace_l = trace_tool(kin, log.q[lead], plan.tip_in_jaw, plan.trocar)
-    tip_err_l = np.linalg.norm(trace_l.tip - planned_tip_at(plan, log.t[lead]), axis=1)
-    trace, tip_err = _join(trace_l, tip_err_l, trace_m, tip_err_m)
+        summary = {}
+    trace_l, tip_err_l = _rows(trace, slice(0, m)), tip_err[:m]
     in_body = body_wall(plan, trace, log.q).in_body
     failures = check_acceptance(summary, limits) if summary else ["the run stopped before the motion began"]
     if result.diverged:
@@ -62,7 +65,7 @@ def evaluate_sim(plan: Plan, settings: SimSettings, result: SimResult, limits: d
                  f"({c['depth_m'] * 1e3:.1f} mm deep)" for c in result.collisions]
     sim_time = len(log.t) / settings.rate_hz
     sat = log.saturated
-    track = np.abs(log.q_d[moving] - log.q[moving]).max(axis=0) if moving.any() else np.full(8, np.nan)
+    track = np.abs(log.q_d[moving] - log.q[moving]).max(axis=0) if len(log.t) > m else np.full(8, np.nan)
     demand = torque_demand(plan.robot.model, plan.q, plan.qd, plan.qdd, plan.robot.limits.effort,
                            settings.plant.mass_scale, np.asarray(settings.plant.joint_damping))
     j_demand = int(np.argmax(demand))
@@ -157,11 +160,9 @@ def tissue_figures(log: SimLog) -> dict[str, float]:
             "tissue_swept_area_m2": float(log.swept_area[-1])}
 
 
-def _join(trace_l: ToolTrace, err_l: np.ndarray, trace_m: ToolTrace | None, err_m: np.ndarray | None):
-    if trace_m is None:
-        return trace_l, err_l
-    return (ToolTrace(*(np.concatenate([a, b]) for a, b in zip(trace_l, trace_m))),
-            np.concatenate([err_l, err_m]))
+def _rows(trace: ToolTrace, rows: slice) -> ToolTrace:
+    """The trace of a run of rows (views)."""
+    return ToolTrace(*(a[rows] for a in trace))
 
 
 def sim_csv_columns(result: SimResult, ev: Evaluated) -> tuple[list[np.ndarray], list[list[str]]]:

@@ -56,11 +56,8 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True,
     planned (after writing summary.json with `ok: false` and infeasible.png into the folder), its remedy
     checked by re-planning (planning.remedies; `check_remedies` False: an unchecked remedy is dropped).
     """
-    from ..errors import InfeasibleError, OutputError
-    from ..files.writers import plan_csv_header, write_csv, write_summary
-    from ..model.kinematics import Kinematics
+    from ..errors import InfeasibleError
     from ..planning.remedies import plan_checked
-    from ..planning.segment import phase_names
     from ..spec.task_file import load_task
     from .provenance import loaded_robot, provenance_fields, utc_now
 
@@ -74,9 +71,30 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True,
         write_infeasible(output_dir(out, loaded.name, "plan"), loaded, exc, "plan", figures,
                          extra=provenance_fields(task_path, loaded_robot(loaded), started))
         raise
-    summary, trace, tip_err, in_body = plan_summary(plan, Kinematics(plan.robot))
-    summary.update(provenance_fields(task_path, plan.robot, started))
     folder = output_dir(out, loaded.name, "plan")
+    summary = _write_plan_files(plan, folder, figures, provenance_fields(task_path, plan.robot, started))
+    if figures:  # view.html beside the figures (the 3-D replay, `suture view`), once the traces are let go
+        from ..replay.view import write_view
+
+        write_view(folder, plan=plan)
+    summary["out_dir"] = str(folder)
+    return summary
+
+
+def _write_plan_files(plan: Any, folder: Path, figures: bool, provenance: dict[str, Any]) -> dict[str, Any]:
+    """plan.csv, summary.json and (figures) the PNGs of a plan; returns the summary.
+
+    The traces of the motion live only in here (the figure child forks with them): view.html reads plan.csv
+    back into the memory they held.
+    """
+    from ..errors import OutputError
+    from ..files.writers import plan_csv_header, write_csv, write_summary
+    from ..model.kinematics import Kinematics
+    from ..planning.segment import phase_names
+
+    summary, trace, tip_err, in_body = plan_summary(plan, Kinematics(plan.robot))
+    trace = trace.shaft()  # what plan.csv and the figures show: the wrist and jaw frames are let go
+    summary.update(provenance)
     drawing = None
     if figures:  # drawn alongside the files (figure_pool: a second process where it pays)
         from ..figures.plan_figures import plan_figure_jobs
@@ -93,9 +111,4 @@ def execute_plan(task_path: Path, out: Path | None = None, figures: bool = True,
         raise
     if drawing is not None:
         drawing.finish()
-    if figures:  # view.html beside the figures: the 3-D replay (`suture view`)
-        from ..replay.view import write_view
-
-        write_view(folder, plan=plan)
-    summary["out_dir"] = str(folder)
     return summary

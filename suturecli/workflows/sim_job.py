@@ -41,12 +41,9 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     with `ok: false` and infeasible.png written) or DivergenceError (sim.csv and summary.json hold the run
     up to the divergence; the exception's `summary` attribute is the summary).
     """
-    from ..errors import DivergenceError, InfeasibleError, OutputError, TaskError
-    from ..files.writers import json_ready, write_csv, write_summary
+    from ..errors import DivergenceError, InfeasibleError, TaskError
     from ..planning.remedies import plan_checked
     from ..sim.config import apply_overrides, resolve_settings
-    from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
-    from ..sim.runner import run_sim
     from ..spec.task_file import load_task
     from .provenance import loaded_robot, provenance_fields, utc_now
 
@@ -72,13 +69,39 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
     except TaskError as exc:  # the loop checks name the task key; a value from the command line names its option
         raise TaskError(problems=[_option_named(p, given) for p in exc.problems]) from None
     folder = output_dir(out, loaded.name, "sim")
+    summary, gui, diverged = _simulate_into(folder, plan, settings, progress, figures,
+                                            provenance_fields(task_path, plan.robot, started))
+    if figures:  # view.html beside the figures (the 3-D replay, `suture view`), once the run's log is let go
+        from ..replay.view import write_view
+
+        write_view(folder, plan=plan)
+    summary["out_dir"] = str(folder)
+    summary["gui_shown"] = gui
+    if diverged:
+        exc = DivergenceError(f"{diverged}; {folder / 'sim.csv'} keeps the run up to then")
+        exc.summary = summary  # type: ignore[attr-defined]
+        raise exc
+    return summary
+
+
+def _simulate_into(folder: Path, plan: Any, settings: Any, progress: Any, figures: bool,
+                   provenance: dict[str, Any]) -> tuple[dict[str, Any], bool, str | None]:
+    """Run the simulation and write sim.csv, summary.json and (figures) the PNGs; (summary, GUI shown, why the
+    run diverged or None).
+
+    The run's log and traces live only in here: view.html reads sim.csv back into the memory they held.
+    """
+    from ..errors import OutputError
+    from ..files.writers import json_ready, write_csv, write_summary
+    from ..sim.results import evaluate_sim, sim_csv_columns, sim_csv_header
+    from ..sim.runner import run_sim
+
     snapshot_s = _snapshot_time(plan) if figures else None
     result = run_sim(plan, settings, progress, snapshot_time_s=snapshot_s)
-    limits = sim_limits(loaded)
+    limits = sim_limits(plan.loaded)
     ev = evaluate_sim(plan, settings, result, limits)
     ev.summary["limits"] = limits
-    summary = json_ready({**ev.summary, **provenance_fields(task_path, plan.robot, started)},
-                         null_non_finite=True)  # a diverged run's NaN figures as null
+    summary = json_ready({**ev.summary, **provenance}, null_non_finite=True)  # a diverged run's NaN figures as null
     drawing = None
     if figures:  # drawn alongside the files (figure_pool: a second process where it pays)
         from ..figures.pool import start_figures
@@ -94,14 +117,4 @@ def execute_sim(task_path: Path, out: Path | None = None, **overrides: Any) -> d
         raise
     if drawing is not None:
         drawing.finish()
-    if figures:  # view.html beside the figures: the 3-D replay (`suture view`)
-        from ..replay.view import write_view
-
-        write_view(folder, plan=plan)
-    summary["out_dir"] = str(folder)
-    summary["gui_shown"] = result.gui
-    if result.diverged:
-        exc = DivergenceError(f"{result.diverged}; {folder / 'sim.csv'} keeps the run up to then")
-        exc.summary = summary  # type: ignore[attr-defined]
-        raise exc
-    return summary
+    return summary, result.gui, result.diverged
