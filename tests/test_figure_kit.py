@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from suturecli.figures.kit import draw_joints, envelope, error_panel, new_figure
@@ -50,3 +52,48 @@ def test_every_joint_panel_shows_both_limits_and_its_margin():
         assert y0 < lo and y1 > hi
     pitch = next(ax for ax in panels if "wrist_pitch" in ax.get_title())
     assert "margin 10.0 deg" in pitch.get_title() and "least" in pitch.get_title()
+
+
+def test_plot_series_draws_every_buckets_minimum_and_maximum():
+    """A long noisy series with one-sample spikes is drawn through at most two points a bucket, and each
+    bucket's smallest and largest sample (so every spike, up or down) is among them."""
+    from suturecli.figures.kit import SCREEN_BUCKETS, plot_series
+
+    rng = np.random.default_rng(3)
+    t = np.arange(224_000) * 1e-3
+    y = rng.normal(size=len(t))
+    y[[17, 100_003, 223_999]] = [40.0, -25.0, 60.0]
+    ax = new_figure((6, 3)).add_subplot()
+    line = plot_series(ax, t, y, lw=0.5, label="y")
+    td, yd = line.get_xdata(), line.get_ydata()
+    assert len(td) <= 2 * SCREEN_BUCKETS and np.all(np.diff(td) > 0) and line.get_label() == "y"
+    drawn = dict(zip(td.tolist(), yd.tolist()))
+    edges = np.linspace(0, len(t), SCREEN_BUCKETS + 1).astype(int)
+    for a, b in itertools.pairwise(edges):
+        for k in (a + int(np.argmin(y[a:b])), a + int(np.argmax(y[a:b]))):
+            assert drawn[t[k]] == y[k]
+
+
+def test_plan_figures_draw_no_line_of_every_sample(default_plan, tmp_path, monkeypatch):
+    """Every line of every plan figure has at most a screen's worth of points (the plan has tens of
+    thousands of samples), and all five PNGs are written."""
+    from matplotlib.figure import Figure
+
+    from suturecli.figures.kit import SCREEN_BUCKETS, SCREEN_POINTS
+    from suturecli.figures.plan_figures import PLAN_FIGURES, plan_figure_jobs
+    from suturecli.model.kinematics import Kinematics
+    from suturecli.workflows.plan_job import plan_summary
+
+    _, trace, tip_err, in_body = plan_summary(default_plan, Kinematics(default_plan.robot))
+    longest = []
+    savefig = Figure.savefig
+
+    def measured(fig, *args, **kwargs):
+        longest.append(max(len(line.get_xdata()) for ax in fig.axes for line in ax.get_lines()))
+        return savefig(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", measured)
+    paths = [draw() for _, draw in plan_figure_jobs(default_plan, trace.shaft(), tip_err, in_body, tmp_path)]
+    assert [p.name for p in paths] == list(PLAN_FIGURES) and all(p.stat().st_size > 0 for p in paths)
+    assert len(default_plan.t) > 10 * SCREEN_BUCKETS
+    assert max(longest) <= max(2 * SCREEN_BUCKETS, SCREEN_POINTS) + 1

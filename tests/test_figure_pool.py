@@ -56,3 +56,28 @@ def test_serial_draws_everything_here(tmp_path):
     paths = [tmp_path / f"f{k}.png" for k in range(3)]
     assert start_figures([(1.0, _writer(p)) for p in paths], parallel=False).finish() == paths
     assert {p.read_text() for p in paths} == {str(os.getpid())}
+
+
+def test_finish_frees_the_reference_cycles_its_figures_left(tmp_path):
+    """A figure is a web of reference cycles holding what it was drawn from: once `finish` returns, the data
+    of the figures this process drew is freed, not left for the collector's next full pass."""
+    import gc
+    import weakref
+
+    class Data:  # stands for a plan's traces, held by a drawn figure's cycles
+        pass
+
+    data = Data()
+    alive = weakref.ref(data)
+
+    def draw(d=[data]):  # noqa: B006 - the job holds the data as a figure function's closure does
+        cycle: list = [d.pop()]
+        cycle.append(cycle)  # the figure's artists refer to each other
+
+    gc.disable()
+    try:
+        del data
+        FigureDrawing([(1.0, draw)], parallel=False).start().finish()
+        assert alive() is None
+    finally:
+        gc.enable()
