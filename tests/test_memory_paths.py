@@ -19,9 +19,9 @@ def _whole_next_check(Q: np.ndarray, R: np.ndarray, i: int, margin: np.ndarray) 
 
 
 def test_windowed_bounds_find_the_sample_of_the_whole_search(monkeypatch):
-    """The next sample to check is the whole search's, for margins used up near, far and never (window 4,
+    """The next sample to check is the whole search's, for margins used up near, far and never (blocks of 4,
     doubled over and over)."""
-    monkeypatch.setattr(collision._Bounds, "WINDOW", 4)
+    monkeypatch.setattr(collision._Bounds, "BLOCK", 4)
     rng = np.random.default_rng(5)
     t = np.arange(3000) * 1e-3
     qd, qdd = rng.normal(size=(3000, 8)), rng.normal(size=(3000, 8))

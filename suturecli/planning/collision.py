@@ -77,32 +77,35 @@ class _Bounds:
     """S of eq. C2 per group, each row raised above the one before, so that the next sample of every group
     (eq. C3) is one search over the rows laid end to end.
 
-    S is computed for a window of samples after the current one, doubled until some group's margin runs out
-    in it: the whole (groups, N) S of a 20-throw plan is over 100 MB. The numbers are those of the whole S.
+    S is held for BLOCK samples at a time, the search going on block by block: the whole (groups, N) S of a
+    20-throw plan is over 100 MB. The numbers are those of the whole S; one block serves the searches from
+    every sample in it (a product per search would cost more than the sweep's distances).
     """
 
-    WINDOW = 128  # samples of the first window of each search
+    BLOCK = 4096  # samples of S held
 
     def __init__(self, Q: np.ndarray, R: np.ndarray) -> None:
         self.Q, self.R, self.n = Q, R, len(Q)
-        self.base = np.concatenate([[0.0], np.cumsum(self._S(self.n - 1, self.n)[:, -1] + 1.0)[:-1]])
+        self.base = np.concatenate([[0.0], np.cumsum((self.R @ self.Q[-1:].T)[:, 0] + 1.0)[:-1]])
+        self._start, self._S = 0, np.empty((len(R), 0))
 
-    def _S(self, a: int, b: int) -> np.ndarray:
-        """(groups, b - a) S of samples a..b-1."""
-        return self.R @ self.Q[a:b].T
+    def _hold(self, start: int) -> None:
+        """Hold the block of S from sample start."""
+        S = self.R @ self.Q[start:start + self.BLOCK].T
+        S += self.base[:, None]
+        self._start, self._S = start, S
 
     def next_check(self, i: int, group_margin: np.ndarray) -> int:
         """The first sample after i where some group of pairs may have used up its margin; n if none."""
-        width = self.WINDOW
+        if not self._start <= i < self._start + self._S.shape[1]:
+            self._hold(i)
+        target = self._S[:, i - self._start] + group_margin
         while True:
-            b = min(self.n, i + width)
-            S = self._S(i, b)
-            S += self.base[:, None]
-            offsets = np.arange(len(S)) * (b - i)
-            pos = np.searchsorted(S.ravel(), S[:, 0] + group_margin, side="left") - offsets
-            if (pos < b - i).any() or b == self.n:
-                return i + int(pos.min())
-            width *= 2
+            width = self._S.shape[1]
+            pos = np.searchsorted(self._S.ravel(), target, side="left") - np.arange(len(target)) * width
+            if (pos < width).any() or self._start + width >= self.n:
+                return self._start + int(pos.min())
+            self._hold(self._start + width)  # no group's margin runs out in this block: on to the next
 
 
 def _closest(model: CollisionModel, q: np.ndarray, rows: np.ndarray, k: int) -> Closest:
