@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+import pinocchio as pin
 
 from ..errors import TaskError
 from ..hardware.tm_state import COIL_PLAY_PAUSE, COIL_STOP
@@ -272,7 +272,7 @@ class EmulatedController(NodeFlow):
         if key != self._pose_key:  # forward kinematics only when the arm moved: the tick runs at 500 Hz
             self._kin.pose(np.concatenate([t.joints_rad, np.zeros(2)]))
             oMf = self._kin.data.oMf[self.robot.frame_ids["flange"]]
-            t.flange_pose = np.concatenate([oMf.translation, Rotation.from_matrix(oMf.rotation).as_euler("xyz")])
+            t.flange_pose = np.concatenate([oMf.translation, pin.rpy.matrixToRpy(oMf.rotation)])  # Rz Ry Rx, as TM
             self._pose_key = key
         t.error = bool(self.motion.error_code) or t.estop
         t.last_error_code = self.motion.error_code

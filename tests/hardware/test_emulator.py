@@ -88,6 +88,25 @@ def test_flange_pose_at_zero_is_the_reference_pose(state):
     assert np.allclose(state.read_base_pose(), pose, atol=1e-9)
 
 
+def test_flange_pose_at_a_pose_is_its_rpy_rotation(emulator, state):
+    """Away from zero the flange pose (7037..: x, y, z, Rx, Ry, Rz, R = Rz Ry Rx) rebuilds the flange's rotation
+    as Pinocchio computes it (scipy's extrinsic xyz Euler angles of it agree)."""
+    import pinocchio as pin
+    from scipy.spatial.transform import Rotation
+
+    from suturecli.model.kinematics import Kinematics
+
+    q = np.array([0.4, -0.7, 1.1, -0.3, 0.9, -1.2, 0.0, 0.0])
+    emulator.set_joints_rad(q)
+    pose = state.read_flange_pose()
+    kin = Kinematics(emulator.robot)
+    kin.pose(q)
+    oMf = kin.data.oMf[emulator.robot.frame_ids["flange"]]
+    assert np.allclose(pose[:3], oMf.translation, atol=1e-6)
+    assert np.allclose(pin.rpy.rpyToMatrix(*pose[3:]), oMf.rotation, atol=1e-6)
+    assert np.allclose(pose[3:], Rotation.from_matrix(oMf.rotation).as_euler("xyz"), atol=1e-6)
+
+
 def test_set_joints_is_read_back_over_modbus_and_api(emulator, state):
     """set_joints_rad (8 values) shows in Modbus 7013.. (float32) and in joints_rad() through the coupling."""
     q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.25, -0.4])
