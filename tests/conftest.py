@@ -1,9 +1,9 @@
 """Shared fixtures; the terminal width is pinned so rich output is stable in CLI tests.
 
 Tests marked `realtime` (a whole `suture run` against the emulator, judged on wall-clock timing) run one at a
-time in their collection order: with pytest-xdist (`-n auto --dist loadgroup`, pyproject.toml) as one group on
-one worker while the other workers take every other test beside them, as a CPU hog beside the control PC would;
-without xdist after every other test.
+time in their collection order, after every other test: with pytest-xdist (`-n auto --dist loadgroup
+--no-loadscope-reorder`, pyproject.toml) the other tests are shared by every worker, and the realtime tests are
+one group, handed out last (collection order, which puts them last) to one worker while the others finish.
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ REALTIME_GROUP = "realtime"  # the xdist_group of every realtime test: one work 
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(config, items):
     """Move the realtime tests behind all others (a stable sort: each group keeps its collection order) and into
-    one xdist group (xdist hands out its largest group first: the realtime tests start at once on one worker);
-    let a realtime test that failed on a stall of this machine run again (STALL_SIGNS)."""
+    one xdist group (one worker runs them, handed out last); let a realtime test that failed on a stall of this
+    machine run again (STALL_SIGNS)."""
     items.sort(key=lambda item: item.get_closest_marker("realtime") is not None)
     for item in items:
         if item.get_closest_marker("realtime") is None:

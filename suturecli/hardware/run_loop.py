@@ -222,7 +222,7 @@ def arm_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breach 
         return None
     tag = links.listen.new_tag()
     links.listen.expect_tag(tag)
-    links.listen.send_script([ptp_joint_line(target[:6], speed_fraction), queue_tag_line(tag)])
+    _send_fed(run, [ptp_joint_line(target[:6], speed_fraction), queue_tag_line(tag)], links.listen.timeout_s)
     vmax = run.plan.robot.limits.velocity[:6]
     expect = QUINTIC_PEAK_SPEED * float(np.max(np.abs(q_now - target[:6]) / (speed_fraction * vmax)))
     wait = TagWait(run, tag, run.now() + expect)
@@ -323,7 +323,8 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
 
 
 def _send_fed(run: RunState, lines: list[str], timeout_s: float) -> None:
-    """Send a script and wait for its reply, feeding the listen node meanwhile (a slow reply must not starve it)."""
+    """Send a script and wait for its reply, feeding the listen node and the drives meanwhile (a slow reply must
+    starve neither the node's data timeout nor the drives' watchdog)."""
     lst = run.links.listen
     sid = lst.post_script(lines)
     deadline = time.monotonic() + timeout_s
@@ -331,6 +332,7 @@ def _send_fed(run: RunState, lines: list[str], timeout_s: float) -> None:
         if time.monotonic() > deadline:
             raise HardwareError(f"TM listen node {lst.endpoint}: no TMSCT {sid} reply within {timeout_s:g} s")
         run.feed()
+        run.feed_drives()
         lst.poll(0.005)
 
 
