@@ -33,8 +33,18 @@ class TmTable:
     estop: bool = False
     last_error_code: int = 0
 
+    _registers: tuple[bytes, dict[int, int]] | None = field(default=None, repr=False, compare=False)
+
     def input_registers(self) -> dict[int, int]:
-        """Address -> value of every input register the table defines."""
+        """Address -> value of every input register the table defines (converted again only when a value
+        changed: 30 floats through pymodbus's converter take ~0.2 ms, on every read of a client's loop)."""
+        key = b"".join((self.joints_rad.tobytes(), self.speeds_rad_s.tobytes(), self.flange_pose.tobytes(),
+                        int(self.last_error_code).to_bytes(8, "little", signed=True)))
+        if self._registers is None or self._registers[0] != key:
+            self._registers = (key, self._convert())
+        return self._registers[1]
+
+    def _convert(self) -> dict[int, int]:
         pose = np.concatenate([self.flange_pose[:3] * 1e3, np.degrees(self.flange_pose[3:])])
         out: dict[int, int] = {}
         for base, values in (

@@ -23,7 +23,8 @@ from .links import Endpoints, Links
 from .node_keeper import KeeperBreach, NodeKeeper
 from .program import RunProgram
 from .realtime import collector_paused, realtime_priority
-from .run_loop import AT_START_RAD, RunState, approach, follow_path, path_streamer
+from .run_loop import AT_START_RAD, approach, follow_path, path_streamer
+from .run_state import RunState
 from .servo import Coupling, ServoClient
 from .stopping import emergency_stop, signals_held
 from .supervisor import Breach, JointFollow, Supervisor
@@ -199,9 +200,10 @@ def _drive(run: RunState, speed_fraction: float, route: Route, keeper: NodeKeepe
         links.servo.write_watchdog_s(links.servo_cfg.watchdog_s)  # the drives hold if this PC goes silent
         run.command_discs(links.servo.read_state().discs_rad.astype(float))  # hold where they are until told
         links.servo.enable(True)
-        breach = approach(run, speed_fraction, route)
-        if breach is None:
-            completed, breach = follow_path(run)
+        with run.wrist_fed():  # the drives fed on their own thread while the loops hold its lease
+            breach = approach(run, speed_fraction, route)
+            if breach is None:
+                completed, breach = follow_path(run)
     except ListenNodeLeft as exc:
         breach = Breach("project_stopped", f"robot left its listen node ({exc})")
     except LogWriteError as exc:  # run.csv cannot be written (a full disk): stop rather than run unrecorded

@@ -20,6 +20,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 from ..errors import HardwareError
+from .helper_thread import HelperThread
 from .supervisor import Breach, Supervisor
 from .tm_listen import ListenNodeLeft, TmListenClient
 
@@ -56,10 +57,11 @@ def node_breach(listen: TmListenClient, entries: int, silence_s: float, tmsta_co
     return None
 
 
-class NodeKeeper:
+class NodeKeeper(HelperThread):
     """A helper thread that keeps the node fed all run long and, while `watching`, supervises it."""
 
     def __init__(self, listen: TmListenClient, tmsta_counts: bool, silence_s: float) -> None:
+        super().__init__("listen-keeper")
         self.listen = listen
         self.tmsta_counts = tmsta_counts
         self.silence_s = silence_s
@@ -71,17 +73,7 @@ class NodeKeeper:
         self.loop_fed_at = 0.0  # when the supervised loop last fed the node (its lease)
         self._watch = False
         self._cycle = threading.Lock()
-        self._stop = threading.Event()
         self._main = threading.main_thread().ident
-        self._thread = threading.Thread(target=self._run, name="listen-keeper", daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join()
 
     @contextlib.contextmanager
     def feeding(self) -> Iterator[None]:

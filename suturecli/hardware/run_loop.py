@@ -8,28 +8,22 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import HardwareError
-from ..files.writers import RowWriter
-from ..model.kinematics import Kinematics, pose_rcm_error
+from ..model.kinematics import pose_rcm_error
 from ..planning.approach import Route
-from ..planning.body import BodyMonitor
 from ..planning.segment import PHASES
 from ..planning.trajectory import QUINTIC_PEAK_SPEED
-from .commissioning import CommissionedSettings
-from .links import Links
-from .node_keeper import HEARTBEAT_S, node_breach
-from .plan_tracker import DiscLag, ProgressTracker
-from .program import RunProgram
+from .node_keeper import node_breach
+from .plan_tracker import ProgressTracker
 from .registers import registers_to_floats
-from .servo import Coupling
+from .run_state import RunState
 from .streamer import PvtStreamer
-from .supervisor import Breach, Feedback, Supervisor
+from .supervisor import Breach, Feedback
 from .tm_script import ptp_joint_line, queue_tag_line
 
 if TYPE_CHECKING:
@@ -45,68 +39,6 @@ AT_END_RAD = 1e-3  # when the robot reports the path done the arm must be this c
 AT_END_S = 0.05  # the measured plan time this close to the end: the end tag is due
 
 
-@dataclass
-class RunState:
-    """Mutable state of one run (one thread): its links, log, supervisor and what it last measured."""
-
-    plan: Plan
-    program: RunProgram
-    links: Links
-    log: RowWriter
-    kin: Kinematics
-    coupling: Coupling
-    supervisor: Supervisor
-    monitor: BodyMonitor
-    settings: CommissionedSettings = field(default_factory=CommissionedSettings)
-    entries: int = 0  # listen-node entry messages seen when the run took over the links
-    t0: float = field(default_factory=time.monotonic)
-    last_regs: list[int] | None = None
-    last_change: float = 0.0
-    moved: bool = False
-    rows: list[tuple] = field(default_factory=list)
-    last_q: np.ndarray | None = None  # joints q1..q8 at the last sample [rad]
-    pvt_open: bool = False  # a PVT trajectory is being streamed (PVTEnter sent, PVTExit not yet executed)
-    streamer: PvtStreamer | None = None
-    keeper: Any = None  # the NodeKeeper feeding the node between the loops
-    last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
-    disc_target: np.ndarray | None = None  # last disc command: re-sent while waiting, so the drives' watchdog never trips
-    disc_sent_at: float = -np.inf  # monotonic time of the last disc command
-
-    def now(self) -> float:
-        return time.monotonic() - self.t0
-
-    def command_discs(self, target: np.ndarray) -> None:
-        """Send the discs their target (and remember it: `feed_drives` sends it again)."""
-        self.links.servo.write_targets(target)
-        self.disc_target, self.disc_sent_at = np.asarray(target, dtype=float), time.monotonic()
-
-    def feed_drives(self) -> None:
-        """Between the loop's Modbus round trips: the last disc target again once a third of the drives' watchdog
-        went by without one. A loaded PC (or a busy host) can take tens of ms per round trip, and a drive whose
-        watchdog ran out holds until it is enabled again; a PC that stops running feeds nothing, so the
-        watchdog still holds the wrist of a dead or stalled control PC."""
-        watchdog_s = self.links.servo_cfg.watchdog_s
-        if self.disc_target is not None and watchdog_s > 0 and time.monotonic() - self.disc_sent_at >= watchdog_s / 3:
-            self.command_discs(self.disc_target)
-
-    @contextlib.contextmanager
-    def loop_feeds(self) -> Iterator[None]:
-        """The loop inside feeds the listen node itself; the keeper holds off meanwhile."""
-        with self.keeper.suspended() if self.keeper is not None else contextlib.nullcontext():
-            yield
-
-    def feed(self) -> None:
-        """Keep the listen node fed between the loop's blocking reads and writes (a no-op until it is due)."""
-        self.links.listen.keep_fed(HEARTBEAT_S, self.settings.tmsta_keeps_node_alive)
-        if self.keeper is not None:
-            self.keeper.loop_fed_at = time.monotonic()
-
-    @property
-    def silence_s(self) -> float:
-        """The robot may leave our packets unanswered this long before the link counts as lost [s]."""
-        return max(self.supervisor.limits.feedback_age_s, 5 * HEARTBEAT_S)
-
-
 def phase_at(plan: Plan, s: float) -> str:
     k = int(np.clip(np.searchsorted(plan.t - plan.t[0], s), 0, len(plan.t) - 1))
     return PHASES[int(plan.phase[k])]
@@ -115,9 +47,10 @@ def phase_at(plan: Plan, s: float) -> str:
 def sample(run: RunState, approach: bool, s_hint: float | None, tracker: ProgressTracker | None) -> tuple:
     """Read the arm and the servos once; log the row; return (feedback, s, q8, t_read)."""
     links = run.links
-    t_read = run.now()
-    regs = links.state.read_joint_registers()
-    servo = links.servo.read_state()  # right after the arm: the wrist and the arm read as close in time as possible
+    with links.servo.exclusive:  # the wrist feed waits: the wrist read right after the arm, as close in time as can be
+        t_read = run.now()
+        regs = links.state.read_joint_registers()
+        servo = links.servo.read_state()
     run.feed()  # a loaded PC can take tens of ms per Modbus round trip: feed the node between them
     run.feed_drives()  # and the drives
     status = links.state.read_status()
@@ -264,7 +197,8 @@ def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breac
 
 def follow_path(run: RunState) -> tuple[bool, Breach | None]:
     """Stream the path in look-ahead packets and supervise it until done (True) or a breach."""
-    with run.loop_feeds():
+    running = contextlib.nullcontext() if run.wrist_feed is not None else run.wrist_fed()
+    with run.loop_feeds(), running:
         return _follow_path(run)
 
 
@@ -273,7 +207,7 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
     tag = links.listen.new_tag()
     streamer = run.streamer = path_streamer(run, tag)
     tracker = ProgressTracker(run.plan.t - run.plan.t[0], run.plan.q[:, :6])
-    disc_lag = DiscLag()
+    feed = run.wrist_feed
     t_plan = run.plan.t - run.plan.t[0]
     first = streamer.first()
     if streamer.closed:
@@ -283,7 +217,6 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
     pending: list[tuple[str, list[str]]] = []
     accepted = run.now()
     run.last_change, run.moved = accepted, False
-    period = 0.0
     end = TagWait(run, tag, np.inf)  # TMSTA 01 is asked once the arm is at the end of the plan
     # Where the planned arm holds still (the wrist opening on the port's line) its feedback cannot change.
     arm_still = np.abs(run.plan.qd[:, :6]).max(axis=1) < ARM_STILL_RAD_S
@@ -304,22 +237,18 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
             return False, breach
         if done:
             run.pvt_open = False
+            links.servo.write_targets(prog.discs[-1])  # the wrist at the plan's end at once (the feed stops next)
             run.command_discs(prog.discs[-1])
             off = float(np.abs(q[:6] - run.plan.q[-1, :6]).max())
             if off > AT_END_RAD:
                 return False, Breach("link", f"robot reports the trajectory done {np.degrees(off):.2f} deg short of its "
                                              f"last pose (plan t = {s:.3f} s of {prog.duration_s:.3f} s)")
             return True, None
-        # The discs follow where the arm is, plus the read latency and the drives' own lag (estimated), never
-        # further ahead than the arm's queue.
-        lag = disc_lag.measured(t_read, run.last_discs) if run.last_discs is not None else disc_lag.lag_s
-        lead = tracker.rate() * (run.now() - t_read + 0.5 * period + lag)
-        s_cmd = min(s + lead, streamer.sent_until_s if not streamer.closed else prog.duration_s)
-        target = np.array([np.interp(s_cmd, t_plan, prog.discs[:, j]) for j in range(4)])
-        run.command_discs(target)
+        # The discs follow where the arm is by now, plus the drives' own lag (estimated), never further ahead
+        # than the arm's queue: the wrist feed sends them, every few ms, whatever this loop waits on.
+        feed.measured(t_read, run.last_discs)
+        feed.follow(t_read, s, tracker.rate(), streamer.sent_until_s if not streamer.closed else prog.duration_s)
         run.feed()
-        disc_lag.commanded(run.now(), target)
-        period = 0.8 * period + 0.2 * (run.now() - t_read)
 
 
 def _send_fed(run: RunState, lines: list[str], timeout_s: float) -> None:

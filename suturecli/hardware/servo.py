@@ -7,8 +7,11 @@ is held at the robot file's grip angle.
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import NamedTuple
+import threading
+from collections.abc import Callable
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -18,6 +21,17 @@ from .modbus_link import ModbusLink
 from .registers import int32_to_registers, registers_to_int32
 
 DISC_NAMES = ("roll disc a4", "pitch disc a5", "blade disc a6", "blade disc a7")
+
+F = TypeVar("F", bound=Callable)
+
+
+def _locked(method: F) -> F:
+    """The method runs holding the client's lock (`ServoClient.exclusive`)."""
+    @functools.wraps(method)
+    def run(self, *args, **kwargs):
+        with self.exclusive:
+            return method(self, *args, **kwargs)
+    return run  # type: ignore[return-value]
 
 
 class Coupling:
@@ -84,12 +98,17 @@ class ServoState(NamedTuple):
 
 
 class ServoClient:
-    """The four disc drives over Modbus: enable, target, actual position, fault status."""
+    """The four disc drives over Modbus: enable, target, actual position, fault status.
+
+    One bus, two threads (the loop reads, the wrist feed writes): every method holds the client's lock, so
+    their Modbus transactions never interleave on the link; `exclusive()` holds it across several calls.
+    """
 
     def __init__(self, link: ModbusLink, servo: ServoSection) -> None:
         self._link = link
         self.cfg = servo
         self.scale = CountScale.of(servo)
+        self.exclusive = threading.RLock()
 
     @classmethod
     def open(cls, spec: str, servo: ServoSection) -> ServoClient:
@@ -108,17 +127,20 @@ class ServoClient:
     def endpoint(self) -> str:
         return self._link.endpoint
 
+    @_locked
     def enable(self, on: bool = True) -> None:
         """Let every drive follow its target (on) or stop and hold where it is (off)."""
         for unit in self.cfg.units:
             self._link.write_registers(self.cfg.registers.enable, [1 if on else 0], unit)
 
+    @_locked
     def write_targets(self, discs_rad: np.ndarray) -> None:
         """Command disc angles (4,) [rad]."""
         counts = self.scale.to_counts(discs_rad)
         for unit, c in zip(self.cfg.units, counts):
             self._link.write_registers(self.cfg.registers.target, int32_to_registers(int(c)), unit)
 
+    @_locked
     def read_state(self) -> ServoState:
         """Actual disc angles and fault flags of the four drives."""
         regs = self.cfg.registers
@@ -132,11 +154,13 @@ class ServoClient:
             held.append(bool(block[regs.status - lo] & regs.watchdog_mask))
         return ServoState(self.scale.to_rad(np.array(counts)), tuple(faults), tuple(held))  # type: ignore[arg-type]
 
+    @_locked
     def read_watchdog_s(self) -> tuple[float, float, float, float]:
         """Each drive's command watchdog [s] (0 = off), read from its watchdog register (ms)."""
         reg = self.cfg.registers.watchdog
         return tuple(self._link.read_holding(reg, 1, unit)[0] / 1000.0 for unit in self.cfg.units)  # type: ignore[return-value]
 
+    @_locked
     def write_watchdog_s(self, watchdog_s: float) -> None:
         """Set every drive's command watchdog [s] (whole ms, 0 = off) and check it reads back.
 
@@ -162,6 +186,7 @@ class ServoClient:
         """
         self.enable(False)
 
+    @_locked
     def close(self) -> None:
         """Close the link."""
         self._link.close()
