@@ -3,7 +3,8 @@
 Tests marked `realtime` (a whole `suture run` against the emulator, judged on wall-clock timing) run one at a
 time in their collection order, after every other test: with pytest-xdist (`-n auto --dist loadgroup
 --no-loadscope-reorder`, pyproject.toml) the other tests are shared by every worker, and the realtime tests are
-one group, handed out last (collection order, which puts them last) to one worker while the others finish.
+one group, handed out last (collection order, which puts them last) to one worker, whose first realtime test
+waits until the other workers are idle (`_wait_for_the_other_workers`).
 """
 
 from __future__ import annotations
@@ -47,6 +48,57 @@ def pytest_collection_modifyitems(config, items):
 
 
 HARNESS_PRIORITY = 70  # SCHED_FIFO of a realtime test's own thread: below the control loop (80) and the emulator (90)
+IDLE_CPU_S = 0.02  # the other workers used less CPU than this over IDLE_WINDOW_S: they have finished
+IDLE_WINDOW_S = 0.5
+IDLE_WAIT_S = 600.0  # the most the realtime group waits for them
+_others_idle = False
+
+
+def _processes() -> dict[int, tuple[int, float]]:
+    """pid -> (parent pid, CPU time [s] it and its reaped children used) of every process (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            with contextlib.suppress(OSError, IndexError, ValueError):
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                out[int(entry.name)] = (int(fields[1]), sum(int(v) for v in fields[11:15]) / tick)
+    return out
+
+
+def _others_cpu_s(parent: int, me: int) -> float:
+    """CPU time [s] used so far by the other workers (children of `parent` but `me`) and everything they started."""
+    procs = _processes()
+    children: dict[int, list[int]] = {}
+    for pid, (ppid, _) in procs.items():
+        children.setdefault(ppid, []).append(pid)
+    todo = [pid for pid in children.get(parent, []) if pid != me]
+    total = 0.0
+    while todo:
+        pid = todo.pop()
+        total += procs[pid][1]
+        todo += children.get(pid, [])
+    return total
+
+
+def _wait_for_the_other_workers() -> None:
+    """Under pytest-xdist, hold the first realtime test until every other worker is idle: the group is handed
+    out while they still run their last tests, and a whole run in real time must have the machine to itself,
+    as the control PC does. (Linux /proc; elsewhere, or without xdist, no wait.)"""
+    global _others_idle
+    if _others_idle or "PYTEST_XDIST_WORKER" not in os.environ or not Path("/proc").is_dir():
+        return
+    import time
+
+    parent, me = os.getppid(), os.getpid()
+    deadline = time.monotonic() + IDLE_WAIT_S
+    used = _others_cpu_s(parent, me)
+    while time.monotonic() < deadline:
+        time.sleep(IDLE_WINDOW_S)
+        before, used = used, _others_cpu_s(parent, me)
+        if used - before < IDLE_CPU_S:
+            break
+    _others_idle = True
 
 
 @pytest.fixture(autouse=True)
@@ -66,6 +118,7 @@ def _realtime_harness(request):
         return
     from suturecli.hardware.realtime import collector_paused
 
+    _wait_for_the_other_workers()
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(HARNESS_PRIORITY))

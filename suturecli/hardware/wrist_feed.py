@@ -10,10 +10,11 @@ the discs the plan's angles for where the arm is *by now* every `FEED_PERIOD_S`,
 the plan time the loop last measured, carried forward at the controller's pace (the arm plays its queued PVT
 points on its own clock), plus the drives' measured lag and half the feed's own step.
 
-Dead man: the feed writes only while the loop holds its lease (it renewed it within `LOOP_LEASE_S`, in every
+Dead man: the feed writes only while the loop holds its lease (it renewed it within `LEASE_S`, in every
 sample and between its round trips). A stalled loop stops the feed, and the drives' watchdog then holds the
 wrist `servo.watchdog_s` later, as it did when the loop wrote the targets itself; a dead process feeds nothing.
-No target lies more than the lease ahead of the loop's last measurement, nor beyond the arm's queued motion.
+No target lies more than `AHEAD_S` (0.2 s, the listen keeper's lease) ahead of the loop's last measurement, nor
+beyond the arm's queued motion.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ from .plan_tracker import DiscLag
 from .servo import ServoClient
 
 FEED_PERIOD_S = 0.005  # a target this often: 1.5 mrad of wrist at 0.3 rad/s between two, 0.05 mm at the tip
+# The loop must have renewed the lease this recently: half the drives' 0.1 s watchdog, so a stalled loop lets
+# the wrist be held within 0.15 s, while a slow round trip (tens of ms on a loaded PC) does not stop the feed.
+LEASE_S = 0.05
+AHEAD_S = LOOP_LEASE_S  # a target is never further ahead of the last measured plan time than this [s]
 
 
 class _Follow(NamedTuple):
@@ -97,14 +102,14 @@ class WristFeed(HelperThread):
     def target(self, now: float) -> np.ndarray | None:
         """The target to write at run time `now` (None: no lease, or nothing to send)."""
         with self._lock:
-            if now - self._renewed > LOOP_LEASE_S:
+            if now - self._renewed > LEASE_S:
                 return None
             if self._hold is not None:
                 return self._hold
             f = self._follow
             if f is None:
                 return None
-            ahead = min(now - f.t_read, LOOP_LEASE_S) + self.lag.lag_s + 0.5 * (self._interval_s + self._write_s)
+            ahead = min(now - f.t_read, AHEAD_S) + self.lag.lag_s + 0.5 * (self._interval_s + self._write_s)
             s_cmd = min(f.s + f.rate * ahead, f.limit_s)
         return np.array([np.interp(s_cmd, self.t_plan, self.discs[:, j]) for j in range(self.discs.shape[1])])
 

@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 
 from suturecli.errors import HardwareError
-from suturecli.hardware.node_keeper import LOOP_LEASE_S
-from suturecli.hardware.wrist_feed import FEED_PERIOD_S, WristFeed
+from suturecli.hardware.wrist_feed import AHEAD_S, FEED_PERIOD_S, LEASE_S, WristFeed
 
 T_PLAN = np.linspace(0.0, 10.0, 10001)
 DISCS = np.stack([0.1 * T_PLAN, -0.2 * T_PLAN, 0.05 * T_PLAN, 0.3 * np.ones_like(T_PLAN)], axis=1)  # rad
@@ -54,11 +53,11 @@ def test_a_held_target_is_sent_while_the_lease_holds_and_nothing_after():
     assert feed.target(0.0) is None  # no lease yet
     clock.t = 1.0
     feed.hold(np.array([0.1, 0.2, 0.3, 0.4]))
-    assert np.array_equal(feed.target(1.0 + LOOP_LEASE_S - 1e-9), [0.1, 0.2, 0.3, 0.4])
-    assert feed.target(1.0 + LOOP_LEASE_S + 1e-3) is None  # the loop stalled: the drives' watchdog holds them
-    clock.t = 1.15
+    assert np.array_equal(feed.target(1.0 + LEASE_S - 1e-9), [0.1, 0.2, 0.3, 0.4])
+    assert feed.target(1.0 + LEASE_S + 1e-3) is None  # the loop stalled: the drives' watchdog holds them
+    clock.t = 1.04
     feed.renew()  # the loop, between two round trips
-    assert feed.target(1.15 + LOOP_LEASE_S - 1e-9) is not None
+    assert feed.target(1.04 + LEASE_S - 1e-9) is not None
 
 
 def test_on_the_path_the_target_is_where_the_arm_is_by_now_plus_the_drives_lag():
@@ -80,11 +79,13 @@ def test_the_target_never_passes_the_arms_queue_nor_the_lease():
     clock = Clock()
     feed = WristFeed(Drives(), clock, T_PLAN, DISCS)
     clock.t = 5.0
-    feed.follow(t_read=5.0, s=2.0, rate=1.0, limit_s=2.05)
-    assert np.allclose(feed.target(5.1), _discs_at(2.05))  # the queue ends at 2.05 s
-    feed.follow(t_read=4.9, s=2.0, rate=1.0, limit_s=9.0)  # renewed at 5.0 s, last measured at 4.9 s
+    feed.follow(t_read=5.0, s=2.0, rate=1.0, limit_s=2.03)
+    assert np.allclose(feed.target(5.04), _discs_at(2.03))  # the queue ends at 2.03 s
+    feed.follow(t_read=4.9, s=2.0, rate=1.0, limit_s=9.0)  # last measured at 4.9 s
+    clock.t = 5.3
+    feed.renew()  # the loop alive, in its round trips, with no new measurement for 0.4 s
     lead = 0.5 * FEED_PERIOD_S
-    assert np.allclose(feed.target(5.0 + LOOP_LEASE_S - 1e-9), _discs_at(2.0 + LOOP_LEASE_S + lead), atol=1e-9)  # not 0.3 s on
+    assert np.allclose(feed.target(5.3), _discs_at(2.0 + AHEAD_S + lead), atol=1e-9)  # not 0.4 s on
 
 
 def test_the_thread_writes_while_the_lease_holds_and_stops_when_it_lapses():
@@ -93,11 +94,12 @@ def test_the_thread_writes_while_the_lease_holds_and_stops_when_it_lapses():
     feed.start()
     try:
         feed.hold(np.zeros(4))
-        renewed = time.monotonic()
-        while time.monotonic() - renewed < 0.5 * LOOP_LEASE_S:
-            time.sleep(0.01)
+        started = time.monotonic()
+        while time.monotonic() - started < 0.2:  # the loop renews the lease as it goes
+            feed.renew()
+            time.sleep(0.005)
         assert len(drives.writes) >= 2, "the feed wrote no target under a held lease"
-        time.sleep(LOOP_LEASE_S + 0.3)
+        time.sleep(LEASE_S + 0.3)
         count = len(drives.writes)
         time.sleep(0.2)
         assert len(drives.writes) == count, "the feed went on writing with no lease"
