@@ -38,9 +38,9 @@ def _record_arrivals(times: list[float]) -> None:
     """Wrap the controller's packet hook: every packet the listen node parses adds its wall time."""
     hook = controller.EmulatedController.on_packet
 
-    def on_packet(self) -> None:
+    def on_packet(self, header: str) -> None:
         times.append(time.perf_counter())
-        hook(self)
+        hook(self, header)
 
     controller.EmulatedController.on_packet = on_packet
 
