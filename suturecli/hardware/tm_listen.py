@@ -263,11 +263,13 @@ class TmListenClient:
 
     # ------------------------------------------------------------------ requests
     def query_status(self, data: str) -> str:
-        """Send TMSTA DATA and return the answer's DATA (same subcommand)."""
-        self._status = [s for s in self._status if not s.startswith(data[:2] + ",")]
+        """Send TMSTA DATA and return the answer's DATA: the same subcommand and, for 01, the same tag (a tag
+        reached meanwhile is pushed as "01,NN,true" too, and must not pass for the answer about another)."""
+        key = data + ","
+        self._status = [s for s in self._status if not s.startswith(key)]
         self._send("TMSTA", data)
-        self._await(lambda: any(s.startswith(data[:2] + ",") for s in self._status), f"TMSTA {data} answer")
-        answer = next(s for s in self._status if s.startswith(data[:2] + ","))
+        self._await(lambda: any(s.startswith(key) for s in self._status), f"TMSTA {data} answer")
+        answer = next(s for s in self._status if s.startswith(key))
         self._status.remove(answer)
         return answer
 

@@ -194,6 +194,20 @@ def test_a_tag_reported_before_its_motion_was_sent_is_ignored(node):
     assert tag in client.tags_done
 
 
+def test_a_tag_query_is_answered_by_its_own_tag_not_by_another_tags_push(node):
+    """TMSTA 01,05 while tag 15 is reached: the push "01,15,true" that comes first is not the answer about tag 5
+    (it once made `suture commission` report a stopped motion's tag as done, with the keep-alive's tag 15)."""
+    fake, client = node
+    answer: list[str] = []
+    asking = threading.Thread(target=lambda: answer.append(client.query_tag(5)))
+    asking.start()
+    fake.send(_packet("TMSTA", "01,15,true"))  # the keep-alive's tag reached, pushed
+    fake.send(_packet("TMSTA", "01,05,false"))  # the answer
+    asking.join(2.0)
+    assert answer == ["false"]
+    assert 15 in client.tags_reached
+
+
 def test_queue_tags_are_fresh_for_fifteen_motions(node):
     """Successive motions get different tags (1..15), none still awaited is handed out again."""
     _, client = node
