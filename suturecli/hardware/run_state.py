@@ -29,7 +29,8 @@ if TYPE_CHECKING:
 
 @dataclass
 class RunState:
-    """Mutable state of one run (one thread): its links, log, supervisor and what it last measured."""
+    """Mutable state of one run, used by the loop's thread (the wrist feed keeps its own): its links, log,
+    supervisor and what it last measured."""
 
     plan: Plan
     program: RunProgram
