@@ -6,7 +6,6 @@ the supervisor; the first breach ends the loop (`executor` then stops the robot)
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -196,9 +195,9 @@ def wrist_leg(run: RunState, speed_fraction: float, target: np.ndarray) -> Breac
 
 
 def follow_path(run: RunState) -> tuple[bool, Breach | None]:
-    """Stream the path in look-ahead packets and supervise it until done (True) or a breach."""
-    running = contextlib.nullcontext() if run.wrist_feed is not None else run.wrist_fed()
-    with run.loop_feeds(), running:
+    """Stream the path in look-ahead packets and supervise it until done (True) or a breach; inside
+    `run.wrist_fed()`, as every supervised loop."""
+    with run.loop_feeds():
         return _follow_path(run)
 
 

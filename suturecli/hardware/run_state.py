@@ -52,42 +52,34 @@ class RunState:
     streamer: PvtStreamer | None = None
     keeper: Any = None  # the NodeKeeper feeding the node between the loops
     last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
-    disc_target: np.ndarray | None = None  # last disc command: re-sent while waiting, so the drives' watchdog never trips
-    disc_sent_at: float = -np.inf  # monotonic time of the last disc command
+    disc_target: np.ndarray | None = None  # last disc command: held by the wrist feed while the loop waits
     wrist_feed: WristFeed | None = None  # while it runs, the disc targets go through it (wrist_feed.py)
 
     def now(self) -> float:
         return time.monotonic() - self.t0
 
     def command_discs(self, target: np.ndarray) -> None:
-        """Send the discs their target (and remember it: `feed_drives` sends it again); with the wrist feed
-        running, the feed holds it."""
-        self.disc_target, self.disc_sent_at = np.asarray(target, dtype=float), time.monotonic()
+        """Give the discs their target: the wrist feed holds it while it runs (the loops), otherwise it is
+        written once."""
+        self.disc_target = np.asarray(target, dtype=float)
         if self.wrist_feed is not None:
             self.wrist_feed.hold(self.disc_target)
         else:
             self.links.servo.write_targets(target)
 
     def feed_drives(self) -> None:
-        """Between the loop's Modbus round trips: renew the wrist feed's lease (or, without a feed, send the last
-        disc target again once a third of the drives' watchdog went by without one). A loaded PC (or a busy
-        host) can take tens of ms per round trip, and a drive whose watchdog ran out holds until it is enabled
-        again; a PC that stops running feeds nothing, so the watchdog still holds the wrist of a dead or
-        stalled control PC."""
+        """Between the loop's Modbus round trips: renew the wrist feed's lease (a loaded PC can take tens of ms
+        per round trip; a PC that stops running renews nothing, so the drives' watchdog still holds the wrist of
+        a dead or stalled control PC) and raise what its writes met."""
         if self.wrist_feed is not None:
             self.wrist_feed.check()
             self.wrist_feed.renew()
-            return
-        watchdog_s = self.links.servo_cfg.watchdog_s
-        if self.disc_target is not None and watchdog_s > 0 and time.monotonic() - self.disc_sent_at >= watchdog_s / 3:
-            self.command_discs(self.disc_target)
 
     @contextlib.contextmanager
     def wrist_fed(self) -> Iterator[WristFeed]:
         """The wrist feed running for the block (the approach and the path); stopped, with nothing more written,
         when the block ends, so that a stop's hold of the drives is the last word."""
-        servo = self.links.servo
-        feed = WristFeed(servo, self.now, self.plan.t - self.plan.t[0], self.program.discs)
+        feed = WristFeed(self.links.servo, self.now, self.plan.t - self.plan.t[0], self.program.discs)
         if self.disc_target is not None:
             feed.hold(self.disc_target)
         self.wrist_feed = feed

@@ -101,7 +101,7 @@ class ServoClient:
     """The four disc drives over Modbus: enable, target, actual position, fault status.
 
     One bus, two threads (the loop reads, the wrist feed writes): every method holds the client's lock, so
-    their Modbus transactions never interleave on the link; `exclusive()` holds it across several calls.
+    their Modbus transactions never interleave on the link; `with client.exclusive:` holds it across several calls.
     """
 
     def __init__(self, link: ModbusLink, servo: ServoSection) -> None:
