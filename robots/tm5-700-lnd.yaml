@@ -38,6 +38,7 @@ servo:
     enable: 0                 # holding register, 1 = follow the target, 0 = stop and hold where it is
     target: 1                 # holding 1-2, int32 counts, high word first
     watchdog: 3               # holding 3, command watchdog [ms] (uint16), 0 = off
+    speed: 4                  # holding 4, profile speed [counts/s] (uint16) to the target; null if the drives have none
     actual: 0                 # input 0-1, int32 counts, high word first
     status: 2                 # input 2, bit field
     fault_mask: 1             # bit 0 = fault

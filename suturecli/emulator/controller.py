@@ -104,7 +104,10 @@ class EmulatedController(NodeFlow):
                                self._disc_vmax, DISC_SETTLE_COUNTS)
         self._disc_ref, self._disc_ref_v = np.zeros(4), np.zeros(4)
         # The drives power up with their watchdog off (register 0); `suture run` writes servo.watchdog_s.
-        self.drives = [DiscDrive(holding={cfg.servo.registers.watchdog: 0}) for _ in range(4)]
+        # A drive with a profile-speed register powers up with it at the drive's speed limit.
+        regs, top = cfg.servo.registers, int(self._disc_vmax)
+        self.drives = [DiscDrive(holding={regs.watchdog: 0, **({} if regs.speed is None else {regs.speed: top})},
+                                 speed_counts_s=float(top)) for _ in range(4)]
         self._wrist_stuck = np.full(4, np.nan)  # (roll, pitch, yaw, jaw) held by a stuck wrist joint
         self._kin = Kinematics(self.robot)
         self._lock = threading.RLock()
@@ -210,10 +213,14 @@ class EmulatedController(NodeFlow):
         targets = np.array([d.target_counts for d in self.drives], dtype=float)
         ref, ref_v = self._disc_ref, self._disc_ref_v
         if ref_v.any() or not np.array_equal(ref[follow], targets[follow]):
-            moved, moved_v = profile_reference(ref, ref_v, targets, self._disc_vmax, self._disc_amax, dt)
+            moved, moved_v = profile_reference(ref, ref_v, targets, self._disc_speeds(), self._disc_amax, dt)
             held, held_v = brake_reference(ref, ref_v, self._disc_amax, dt)
             self._disc_ref, self._disc_ref_v = np.where(follow, moved, held), np.where(follow, moved_v, held_v)
         self.discs.step(self._disc_ref, self._disc_ref_v, dt)
+
+    def _disc_speeds(self) -> np.ndarray:
+        """Each drive's profile speed [counts/s]: the one written (`servo.registers.speed`), at most its limit."""
+        return np.minimum([d.speed_counts_s for d in self.drives], self._disc_vmax)
 
     def _ideal_to(self, t: float) -> None:
         """The ideal arm: exactly the command; the discs at their speed limit; deadlines fired on time."""
@@ -222,9 +229,10 @@ class EmulatedController(NodeFlow):
             dt = max(due - self._sim_t, 0.0)
             self._reached(self.motion.advance(due))
             self.arm.x, self.arm.xd = self._stuck_arm(self.motion.q.copy()), self.motion.v.copy()
+            speeds = self._disc_speeds()
             for i, d in enumerate(self.drives):
                 if d.following:
-                    self.discs.x[i] = rate_limited_reference(self.discs.x[i], d.target_counts, self._disc_vmax, dt)[0]
+                    self.discs.x[i] = rate_limited_reference(self.discs.x[i], d.target_counts, speeds[i], dt)[0]
             self._disc_ref = self.discs.x.copy()
             self._sim_t = max(due, self._sim_t)
             self._deadlines(due)

@@ -132,7 +132,8 @@ def refuse_block_reads(sending: bool, pdu: Any) -> Any:
 
 @dataclass
 class DiscDrive:
-    """One emulated disc drive's registers: enable, target, fault, command watchdog (positions: the emulator).
+    """One emulated disc drive's registers: enable, target, profile speed, fault, command watchdog (positions:
+    the emulator).
 
     The watchdog restarts on every target write and on enabling; when it runs out the drive holds
     (as enable := 0) and sets its status bit until it is enabled again.
@@ -145,6 +146,7 @@ class DiscDrive:
     last_command_s: float = 0.0  # emulator time of the last target write or enable
     watchdog_tripped: bool = False
     disabled_at_s: float | None = None  # emulator time a client last wrote enable := 0 (for the event log)
+    speed_counts_s: float = float("inf")  # profile speed to the target [counts/s] (the speed register, if any)
     holding: dict[int, int] = field(default_factory=dict)
 
     @property
@@ -179,6 +181,8 @@ class DiscDrive:
             self.last_command_s = now_s
         if regs.watchdog in written:
             self.watchdog_s = self.holding[regs.watchdog] / 1000.0
+        if regs.speed is not None and regs.speed in written:
+            self.speed_counts_s = float(self.holding[regs.speed])
         if regs.enable in written:
             enabled = bool(self.holding[regs.enable])
             if enabled:
@@ -203,7 +207,7 @@ def servo_devices(
     from pymodbus.simulator import DataType, SimData, SimDevice
 
     r = cfg.registers
-    n_hold = max(r.enable, r.target + 1, r.watchdog) + 1
+    n_hold = max(r.enable, r.target + 1, r.watchdog, r.speed or 0) + 1
     n_in = max(r.actual + 1, r.status) + 1
 
     async def action(i: int, fc: int, start: int, address: int, count: int, regs: list[int], values: Any) -> None:

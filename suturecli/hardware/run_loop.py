@@ -49,7 +49,9 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     with links.servo.exclusive:  # the wrist feed waits: the wrist read right after the arm, as close in time as can be
         t_read = run.now()
         regs = links.state.read_joint_registers()
+        t_servo = run.now()
         servo = links.servo.read_state()
+        run.last_discs_t = 0.5 * (t_servo + run.now())  # the four drives read one after another: their middle
     run.feed()  # a loaded PC can take tens of ms per Modbus round trip: feed the node between them
     run.feed_drives()  # and the drives
     status = links.state.read_status()
@@ -245,7 +247,7 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
             return True, None
         # The discs follow where the arm is by now, plus the drives' own lag (estimated), never further ahead
         # than the arm's queue: the wrist feed sends them, every few ms, whatever this loop waits on.
-        feed.measured(t_read, run.last_discs)
+        feed.measured(run.last_discs_t, run.last_discs)
         feed.follow(t_read, s, tracker.rate(), streamer.sent_until_s if not streamer.closed else prog.duration_s)
         run.feed()
 

@@ -52,6 +52,7 @@ class RunState:
     streamer: PvtStreamer | None = None
     keeper: Any = None  # the NodeKeeper feeding the node between the loops
     last_discs: np.ndarray | None = None  # discs measured at the last sample [rad]
+    last_discs_t: float = 0.0  # run time they were read [s]
     disc_target: np.ndarray | None = None  # last disc command: held by the wrist feed while the loop waits
     wrist_feed: WristFeed | None = None  # while it runs, the disc targets go through it (wrist_feed.py)
 

@@ -109,6 +109,7 @@ class ServoClient:
         self.cfg = servo
         self.scale = CountScale.of(servo)
         self.exclusive = threading.RLock()
+        self._watchdog_ms: int | None = None  # what this client wrote to the watchdog registers
 
     @classmethod
     def open(cls, spec: str, servo: ServoSection) -> ServoClient:
@@ -133,12 +134,47 @@ class ServoClient:
         for unit in self.cfg.units:
             self._link.write_registers(self.cfg.registers.enable, [1 if on else 0], unit)
 
+    @property
+    def has_profile_speed(self) -> bool:
+        """Whether the drives take a profile speed with each target (`servo.registers.speed`)."""
+        return self.cfg.registers.speed is not None
+
     @_locked
-    def write_targets(self, discs_rad: np.ndarray) -> None:
-        """Command disc angles (4,) [rad]."""
+    def write_targets(self, discs_rad: np.ndarray, speed_rad_s: np.ndarray | None = None) -> None:
+        """Command disc angles (4,) [rad], each reached at `speed_rad_s` (4,) [rad/s] where the drives take a
+        profile speed (None: at `servo.max_speed_rad_s`, what a drive without one does).
+
+        Target and speed go in one write per drive when the map puts them next to each other (a watchdog
+        register between them is written with the value this client set), so a drive never moves to a new
+        target at the previous target's speed; otherwise the speed is written first.
+        """
         counts = self.scale.to_counts(discs_rad)
-        for unit, c in zip(self.cfg.units, counts):
-            self._link.write_registers(self.cfg.registers.target, int32_to_registers(int(c)), unit)
+        speeds = self.speed_counts(speed_rad_s)
+        for k, (unit, c) in enumerate(zip(self.cfg.units, counts)):
+            for address, values in self._target_writes(int(c), None if speeds is None else int(speeds[k])):
+                self._link.write_registers(address, values, unit)
+
+    def speed_counts(self, speed_rad_s: np.ndarray | None) -> np.ndarray | None:
+        """Profile speeds [counts/s] (uint16, at least 1) for the speed register, None without one."""
+        if not self.has_profile_speed:
+            return None
+        top = float(self.cfg.max_speed_rad_s)
+        v = np.full(4, top) if speed_rad_s is None else np.minimum(np.abs(np.asarray(speed_rad_s, float)), top)
+        return np.clip(np.ceil(v * float(self.cfg.counts_per_rad)), 1, 0xFFFF).astype(np.int64)
+
+    def _target_writes(self, counts: int, speed: int | None) -> list[tuple[int, list[int]]]:
+        """(address, values) of the writes that set one drive's target (and speed)."""
+        regs = self.cfg.registers
+        words = dict(enumerate(int32_to_registers(counts), start=regs.target))
+        if speed is None or regs.speed is None:
+            return [(regs.target, [words[regs.target], words[regs.target + 1]])]
+        words[regs.speed] = speed
+        if self._watchdog_ms is not None:
+            words.setdefault(regs.watchdog, self._watchdog_ms)
+        lo, hi = min(regs.target, regs.speed), max(regs.target + 1, regs.speed)
+        if all(a in words for a in range(lo, hi + 1)):
+            return [(lo, [words[a] for a in range(lo, hi + 1)])]
+        return [(regs.speed, [speed]), (regs.target, [words[regs.target], words[regs.target + 1]])]
 
     @_locked
     def read_state(self) -> ServoState:
@@ -172,6 +208,7 @@ class ServoClient:
         reg = self.cfg.registers.watchdog
         for unit in self.cfg.units:
             self._link.write_registers(reg, [ms], unit)
+        self._watchdog_ms = ms
         for i, got in enumerate(self.read_watchdog_s()):
             if round(got * 1000.0) != ms:
                 raise HardwareError(

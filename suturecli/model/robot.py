@@ -90,6 +90,13 @@ class ServoRegisters(_Section):
     watchdog: int = Field(
         default=3, ge=0, le=65535, description="holding register, command watchdog [ms] (uint16), 0 = off"
     )
+    speed: int | None = Field(
+        default=None,
+        ge=0,
+        le=65535,
+        description="holding register, profile speed [counts/s] (uint16) the drive moves to its target at; "
+        "null: the drives have none and reach each target at their own speed limit",
+    )
     actual: int = Field(default=0, ge=0, le=65534, description="input registers, int32 counts, high word first")
     status: int = Field(default=2, ge=0, le=65535, description="input register, bit field")
     fault_mask: int = Field(default=1, ge=1, le=0xFFFF, description="status bits that mean a fault")
@@ -101,8 +108,10 @@ class ServoRegisters(_Section):
     def _distinct(self) -> ServoRegisters:
         holding = {"enable": self.enable, "target": self.target, "target + 1": self.target + 1,
                    "watchdog": self.watchdog}
+        if self.speed is not None:
+            holding["speed"] = self.speed
         if len(set(holding.values())) != len(holding):
-            raise ValueError(f"enable, target (two registers) and watchdog must not overlap, got {holding}")
+            raise ValueError(f"enable, target (two registers), watchdog and speed must not overlap, got {holding}")
         if self.status in (self.actual, self.actual + 1):
             raise ValueError(f"status {self.status} overlaps actual (input registers {self.actual}, {self.actual + 1})")
         if self.fault_mask & self.watchdog_mask:

@@ -188,3 +188,87 @@ def test_servo_rtu_without_pyserial_or_device_is_one_error(robot):
 def test_disc_limit_is_inside_the_published_travel(robot):
     """The configured disc limit stays inside the +-172 deg disc travel of docs/hardware.md "2. The EndoWrist"."""
     assert robot.config.servo.disc_limit_rad < math.radians(172.0)
+
+
+class _RecordingLink:
+    """Stands in for a ModbusLink: records every register write (address, values, unit)."""
+
+    endpoint = "127.0.0.1:0"
+
+    def __init__(self) -> None:
+        self.writes: list[tuple[int, list[int], int]] = []
+
+    def write_registers(self, address: int, values: list[int], unit: int) -> None:
+        self.writes.append((address, list(values), unit))
+
+
+def test_target_and_profile_speed_go_in_one_write_per_drive(robot):
+    """With the bundled map (target 1-2, watchdog 3, speed 4) a target and its speed are one write of registers
+    1-4 per drive, the watchdog register holding what the client set; before the client set a watchdog, or with
+    a map that puts other registers between them, the speed is written first, then the target."""
+    servo = robot.config.servo
+    assert servo.registers.speed == 4
+    link = _RecordingLink()
+    client = ServoClient(link, servo)
+    client.write_targets(np.array([0.0, 0.5, -0.5, 0.25]), np.array([0.0, 1.0, 2.0, 100.0]))
+    speeds = [1, math.ceil(servo.counts_per_rad), math.ceil(2.0 * servo.counts_per_rad),
+              math.ceil(servo.max_speed_rad_s * servo.counts_per_rad)]  # at least 1 count/s, at most the limit
+    assert [w[0] for w in link.writes] == [4, 1] * 4  # no watchdog written yet: not rewritten by a target
+    assert [w[1][0] for w in link.writes[0::2]] == speeds
+    link.writes.clear()
+    client._watchdog_ms = 100  # as write_watchdog_s(0.1) leaves it
+    counts = client.scale.to_counts(np.array([0.0, 0.5, -0.5, 0.25]))
+    client.write_targets(np.array([0.0, 0.5, -0.5, 0.25]), np.array([0.0, 1.0, 2.0, 100.0]))
+    assert [(a, v, u) for a, v, u in link.writes] == [
+        (1, [*int32_to_registers(int(c)), 100, sp], unit) for c, sp, unit in zip(counts, speeds, servo.units)]
+    link.writes.clear()
+    client.write_targets(np.zeros(4))  # no speed given: the drives' limit
+    assert {w[1][3] for w in link.writes} == {speeds[3]}
+    far = servo.model_copy(update={"registers": servo.registers.model_copy(update={"speed": 9})})
+    link.writes.clear()
+    ServoClient(link, far).write_targets(np.zeros(4), np.ones(4))
+    assert [w[0] for w in link.writes] == [9, 1] * 4
+
+
+def test_drives_without_a_speed_register_get_targets_only(robot):
+    servo = robot.config.servo
+    plain = servo.model_copy(update={"registers": servo.registers.model_copy(update={"speed": None})})
+    link = _RecordingLink()
+    client = ServoClient(link, plain)
+    assert not client.has_profile_speed and client.speed_counts(np.ones(4)) is None
+    client.write_targets(np.zeros(4), np.ones(4))
+    assert [(w[0], len(w[1])) for w in link.writes] == [(1, 2)] * 4
+
+
+def test_a_speed_register_overlapping_another_is_refused(robot):
+    from suturecli.model.robot import ServoRegisters
+
+    with pytest.raises(ValidationError, match="speed"):
+        ServoRegisters(speed=2)  # the target's low word
+
+
+def test_a_written_profile_speed_moves_the_disc_at_that_speed(ideal_emulator, robot):
+    """The emulated drive moves to its target at the speed written with it: 0.5 rad at 1 rad/s takes 0.5 s.
+    Bounds from the client's clock around each read (the emulator advances on the wall clock)."""
+    client = ServoClient.open(f"127.0.0.1:{ideal_emulator.servo_port}", robot.config.servo)
+    one_count = 1.0 / robot.config.servo.counts_per_rad
+    try:
+        client.enable(True)
+        client.write_targets(np.zeros(4))
+        time.sleep(0.05)
+        before = time.monotonic()
+        client.write_targets(np.array([0.0, 0.5, 0.0, 0.0]), np.full(4, 1.0))
+        after = time.monotonic()
+        time.sleep(0.2)
+        for _ in range(3):
+            t0 = time.monotonic()
+            pitch = client.read_state().discs_rad[1]
+            t1 = time.monotonic()
+            assert (t0 - after) * 1.0 - 2 * one_count <= pitch <= (t1 - before) * 1.0 * 1.001 + 2 * one_count
+            time.sleep(0.05)
+        deadline = time.monotonic() + 5.0
+        while abs(client.read_state().discs_rad[1] - 0.5) > one_count and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert abs(client.read_state().discs_rad[1] - 0.5) <= one_count
+    finally:
+        client.close()
