@@ -219,8 +219,10 @@ class EmulatedController(NodeFlow):
         self.discs.step(self._disc_ref, self._disc_ref_v, dt)
 
     def _disc_speeds(self) -> np.ndarray:
-        """Each drive's profile speed [counts/s]: the one written (`servo.registers.speed`), at most its limit."""
-        return np.minimum([d.speed_counts_s for d in self.drives], self._disc_vmax)
+        """Each drive's profile speed [counts per emulator second]: the one written (`servo.registers.speed`), at
+        most its limit. A client writes it against its own clock, as it times the watchdog: on an emulator at
+        `speed` x that is 1/speed of it in emulator time, so the discs keep pace with the arm."""
+        return np.minimum(np.array([d.speed_counts_s for d in self.drives]) / self.speed, self._disc_vmax)
 
     def _ideal_to(self, t: float) -> None:
         """The ideal arm: exactly the command; the discs at their speed limit; deadlines fired on time."""
