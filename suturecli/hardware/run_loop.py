@@ -65,14 +65,16 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     q_arm = np.radians(registers_to_floats(regs, 6, f"TM Modbus {links.state.endpoint}"))
     run.last_discs = servo.discs_rad
     wrist = run.coupling.discs_to_joints(servo.discs_rad)[0, 1:3]
+    s = tracker.update(q_arm, t_read) if tracker is not None else (s_hint or 0.0)
+    t_plan = run.plan.t - run.plan.t[0]
     q = np.concatenate([q_arm, wrist])
+    if tracker is not None:  # the wrist was read after the arm: on the path, logged and judged at the arm's time
+        q = wrist_at_arm_time(q, s, tracker.rate() * (run.last_discs_t - t_read), t_plan, run.plan.q)
     run.last_q = q
     pose = run.kin.pose(q)
     tip = pose.p_base_jaw + pose.R_base_jaw @ run.plan.tip_in_jaw
     rcm = pose_rcm_error(pose, run.plan.trocar)
     in_body = run.monitor.in_body(pose)
-    s = tracker.update(q_arm, t_read) if tracker is not None else (s_hint or 0.0)
-    t_plan = run.plan.t - run.plan.t[0]
     tip_d = np.array([np.interp(s, t_plan, run.plan.tip_d[:, k]) for k in range(3)])
     tip_err = float(np.linalg.norm(tip - tip_d))
     age = t_read - run.last_change
@@ -86,6 +88,19 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     if not approach:
         run.rows.append((s, q, t_read, tip_err, rcm, in_body))
     return fb, s, q, t_read
+
+
+def wrist_at_arm_time(q: np.ndarray, s: float, ds: float, t_plan: np.ndarray, plan_q: np.ndarray) -> np.ndarray:
+    """q (8,) with the wrist (q7, q8) carried back to the arm's read: the arm was at plan time s when it was read,
+    the wrist was read ds of plan time later (tens of ms on a loaded PC, a few ms on a quiet one). The wrist's
+    offset from the plan at its own read is kept, put at the plan's wrist at s, so a wrist in step with the plan
+    is not reported ahead of the arm by what the plan moved between the two reads."""
+    if ds <= 0.0:
+        return q
+    moved = [np.interp(s + ds, t_plan, plan_q[:, j]) - np.interp(s, t_plan, plan_q[:, j]) for j in (6, 7)]
+    out = np.array(q, dtype=float)
+    out[6:8] -= moved
+    return out
 
 
 def heartbeat(run: RunState) -> Breach | None:

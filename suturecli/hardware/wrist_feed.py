@@ -1,8 +1,8 @@
 """The wrist's drives fed on a thread of their own, on a lease from the supervised loop (docs/hardware.md
 "The wrist feed").
 
-The disc drives take position targets only: each target is reached at the drive's own speed and acceleration
-limits and then held, so between two targets a moving wrist stands still. Commanded from the supervised loop,
+Drives that take position targets only reach each target at their own speed and acceleration limits and then
+hold it, so between two targets a moving wrist stands still. Commanded from the supervised loop,
 the discs got one target per cycle of that loop, whose length is set by its Modbus round trips to the robot
 (arm joints, status bits, the drives): 9 ms median, 20-30 ms at times on a quiet PC and 60-120 ms on a loaded
 one. At 0.3 rad/s of wrist speed a 23 ms step is 7 mrad of wrist, 0.2 mm at the needle tip. The feed sends
@@ -18,10 +18,10 @@ beyond the arm's queued motion.
 
 Drives that take a profile speed with each target (`servo.registers.speed`) are sent the plan's discs
 `PROFILE_S` ahead of where the arm is by now, with the speed that gets each disc there at that moment from
-where it is: measured in the loop's last sample, and carried through the writes the drives took since. Such a drive keeps moving with
-the plan through a late write shorter than `PROFILE_S` instead of standing still, and a disc measured behind
-(or ahead) is sped up (or slowed) to meet the plan at the target; a stalled loop's wrist moves at most
-`PROFILE_S` of plan further than without a speed, then stands until the watchdog holds it.
+where it is: measured in the loop's last sample, and carried through the writes the drives took since. Such a
+drive keeps moving with the plan through a late write shorter than `PROFILE_S` instead of standing still, and a
+disc measured behind (or ahead) is sped up (or slowed) to meet the plan at the target; a stalled loop's wrist
+moves at most `PROFILE_S` of plan further than without a speed, then stands until the watchdog holds it.
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ AHEAD_S = LOOP_LEASE_S  # a target is never further ahead of the last measured p
 # With a profile speed, how far ahead (run time) a target lies and is reached: longer than the feed's late writes
 # on a loaded PC (25-40 ms), no longer than the lease, so a stalled loop's wrist stops within 0.1 s of plan.
 PROFILE_S = LEASE_S
+REWORK_S = 0.001  # a command that waited longer than this for the bus is worked out again before it is written
 WRITES_KEPT_S = 0.5  # writes kept to carry a measurement forward: older than any the loop acts on (AHEAD_S)
 
 
@@ -196,12 +197,17 @@ class WristFeed(HelperThread):
                 self._stop.wait(due - now)
                 continue
             due = max(due + self.period_s, now)  # a late write is not followed by a burst
-            with self.servo.exclusive:  # worked out once the bus is ours: no wait between the sums and the write
-                now = self.clock()
-                cmd = self.command(now)
-                if cmd is None:
-                    self._last_write = -np.inf  # no lease: the interval to the next write is not the feed's
-                    continue
+            cmd = self.command(now)
+            if cmd is None:
+                self._last_write = -np.inf  # no lease: the interval to the next write is not the feed's
+                continue
+            with self.servo.exclusive:
+                if self.clock() - now > REWORK_S:  # the loop had the bus: worked out again for the write's time
+                    now = self.clock()
+                    cmd = self.command(now)
+                    if cmd is None:
+                        self._last_write = -np.inf
+                        continue
                 try:
                     self.servo.write_targets(cmd.discs, cmd.speed)
                 except HardwareError as exc:

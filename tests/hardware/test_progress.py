@@ -36,3 +36,22 @@ def test_tracker_follows_a_moving_arm_and_paces_through_a_rest():
     tracker = ProgressTracker(t, q)
     worst = max(abs(tracker.update(np.interp(w, t, q[:, 0]) * np.ones(6), w) - w) for w in np.arange(0.0, 2.9, 0.005))
     assert worst <= 0.002
+
+
+def test_a_wrist_read_after_the_arm_is_judged_at_the_arms_time():
+    """The wrist read 20 ms (of plan time) after the arm: a wrist on the plan at its own read is put on the plan
+    at the arm's; one 1 mrad off stays 1 mrad off; the arm's joints are untouched."""
+    from suturecli.hardware.run_loop import wrist_at_arm_time
+
+    t_plan = np.linspace(0.0, 10.0, 1001)
+    plan_q = np.zeros((1001, 8))
+    plan_q[:, 0] = 0.01 * t_plan
+    plan_q[:, 6], plan_q[:, 7] = 0.3 * t_plan, -0.2 * t_plan
+    q_arm = plan_q[300, :6]  # at s = 3.0
+    on_plan_later = np.concatenate([q_arm, [0.3 * 3.02, -0.2 * 3.02]])
+    assert np.allclose(wrist_at_arm_time(on_plan_later, 3.0, 0.02, t_plan, plan_q), plan_q[300], atol=1e-12)
+    off = on_plan_later + np.array([0, 0, 0, 0, 0, 0, 1e-3, -1e-3])
+    aligned = wrist_at_arm_time(off, 3.0, 0.02, t_plan, plan_q)
+    assert np.allclose(aligned[6:] - plan_q[300, 6:], [1e-3, -1e-3], atol=1e-12)
+    assert np.array_equal(aligned[:6], q_arm)
+    assert wrist_at_arm_time(off, 3.0, 0.0, t_plan, plan_q) is off  # read together: nothing to carry
