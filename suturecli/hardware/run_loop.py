@@ -260,8 +260,9 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
                 return False, Breach("link", f"robot reports the trajectory done {np.degrees(off):.2f} deg short of its "
                                              f"last pose (plan t = {s:.3f} s of {prog.duration_s:.3f} s)")
             return True, None
-        # The discs follow where the arm is by now, plus the drives' own lag (estimated), never further ahead
-        # than the arm's queue: the wrist feed sends them, every few ms, whatever this loop waits on.
+        # The discs follow where the arm is by now (drives with a profile speed: 50 ms ahead, at the speed that
+        # meets the plan there), never further ahead than the arm's queue: the wrist feed sends them, every few
+        # ms, whatever this loop waits on.
         feed.measured(run.last_discs_t, run.last_discs)
         feed.follow(t_read, s, tracker.rate(), streamer.sent_until_s if not streamer.closed else prog.duration_s)
         run.feed()
