@@ -38,8 +38,9 @@ AT_END_RAD = 1e-3  # when the robot reports the path done the arm must be this c
 AT_END_S = 0.05  # the measured plan time this close to the end: the end tag is due
 
 
-def phase_at(plan: Plan, s: float) -> str:
-    k = int(np.clip(np.searchsorted(plan.t - plan.t[0], s), 0, len(plan.t) - 1))
+def phase_at(plan: Plan, t_plan: np.ndarray, s: float) -> str:
+    """The phase at plan time s (t_plan: the plan's times from its start)."""
+    k = int(np.clip(np.searchsorted(t_plan, s), 0, len(t_plan) - 1))
     return PHASES[int(plan.phase[k])]
 
 
@@ -66,7 +67,7 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     run.last_discs = servo.discs_rad
     wrist = run.coupling.discs_to_joints(servo.discs_rad)[0, 1:3]
     s = tracker.update(q_arm, t_read) if tracker is not None else (s_hint or 0.0)
-    t_plan = run.plan.t - run.plan.t[0]
+    t_plan = run.plan_t
     q = np.concatenate([q_arm, wrist])
     if tracker is not None:  # the wrist was read after the arm: on the path, logged and judged at the arm's time
         q = wrist_at_arm_time(q, s, tracker.rate() * (run.last_discs_t - t_read), t_plan, run.plan.q)
@@ -82,7 +83,7 @@ def sample(run: RunState, approach: bool, s_hint: float | None, tracker: Progres
     fb = Feedback(tip_err, rcm, age, status, servo.faults, in_body, track,
                   *((t_read, s, tuple(q)) if tracker is not None else (None, None, None)),  # per-joint check on the path
                   servo_held=servo.watchdog_held)
-    phase = "approach" if approach else phase_at(run.plan, s)
+    phase = "approach" if approach else phase_at(run.plan, t_plan, s)
     run.log.write([t_read, phase, s, *q, *tip, tip_err, rcm, age, status.error, status.estop, any(servo.faults),
                    in_body, track])
     if not approach:
@@ -222,9 +223,9 @@ def _follow_path(run: RunState) -> tuple[bool, Breach | None]:
     prog, links = run.program, run.links
     tag = links.listen.new_tag()
     streamer = run.streamer = path_streamer(run, tag)
-    tracker = ProgressTracker(run.plan.t - run.plan.t[0], run.plan.q[:, :6])
+    t_plan = run.plan_t
+    tracker = ProgressTracker(t_plan, run.plan.q[:, :6])
     feed = run.wrist_feed
-    t_plan = run.plan.t - run.plan.t[0]
     first = streamer.first()
     if streamer.closed:
         links.listen.expect_tag(tag)

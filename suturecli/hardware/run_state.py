@@ -4,6 +4,7 @@ and the wrist's drives are kept fed between the loop's Modbus round trips."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -56,6 +57,11 @@ class RunState:
     disc_target: np.ndarray | None = None  # last disc command: held by the wrist feed while the loop waits
     wrist_feed: WristFeed | None = None  # while it runs, the disc targets go through it (wrist_feed.py)
 
+    @functools.cached_property
+    def plan_t(self) -> np.ndarray:
+        """The plan's sample times from its start [s] (the progress tracker's and the feed's axis)."""
+        return self.plan.t - self.plan.t[0]
+
     def now(self) -> float:
         return time.monotonic() - self.t0
 
@@ -80,7 +86,7 @@ class RunState:
     def wrist_fed(self) -> Iterator[WristFeed]:
         """The wrist feed running for the block (the approach and the path); stopped, with nothing more written,
         when the block ends, so that a stop's hold of the drives is the last word."""
-        feed = WristFeed(self.links.servo, self.now, self.plan.t - self.plan.t[0], self.program.discs)
+        feed = WristFeed(self.links.servo, self.now, self.plan_t, self.program.discs)
         if self.disc_target is not None:
             feed.hold(self.disc_target)
         self.wrist_feed = feed

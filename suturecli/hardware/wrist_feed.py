@@ -131,6 +131,8 @@ class WristFeed(HelperThread):
         """The discs measured at run time t [s] (4,) [rad]: updates and returns the drives' lag estimate [s]."""
         with self._lock:
             self._measured = (t, np.array(discs, dtype=float))
+            if self.servo.has_profile_speed:  # the speed works from the measurement itself: no lag to lead by
+                return self.lag.lag_s
             return self.lag.measured(t, discs)
 
     def check(self) -> None:
