@@ -25,7 +25,7 @@ from .program import RunProgram
 from .realtime import collector_paused, realtime_priority
 from .run_loop import AT_START_RAD, approach, follow_path, path_streamer
 from .run_state import RunState
-from .servo import Coupling, ServoClient
+from .servo import Coupling, ServoClient, ServoState
 from .stopping import emergency_stop, signals_held
 from .supervisor import Breach, JointFollow, Supervisor
 from .tm_listen import ListenNodeLeft
@@ -145,8 +145,11 @@ def execute(
             try:
                 with keeper.watching():  # connect, checks and the prompt: the keeper feeds the node and watches
                     links.connect_state_and_servo()
+                    servo_state = _ready(links)
+                    # The keeper watches the robot's status only from here on: a robot already in error or
+                    # E-stopped is `not ready`, told by the check above, not by whichever thread read it first.
                     keeper.state = links.state
-                    q_now, route = _checks(run, recovering)
+                    q_now, route = _checks(run, servo_state, recovering)
                     confirmed = confirm(describe(plan, program, ep, q_now, speed_fraction, route, scheduling))
             except KeeperBreach:
                 return _stop(run, keeper, keeper.breach or Breach("link", "listen keeper stopped the run"))
@@ -161,15 +164,21 @@ def execute(
             links.close()
 
 
-def _checks(run: RunState, recovering: bool) -> tuple[np.ndarray, Route]:
-    """The robot ready (no E-stop, error, servo fault) and where it stands; the route to the dock pose."""
-    links, plan = run.links, run.plan
+def _ready(links: Links) -> ServoState:
+    """The robot ready (no E-stop, error, stopped project) and no drive in fault (HardwareError, exit 3, nothing
+    moved); the drives' state as read."""
     breach = Supervisor.status_breach(links.state.read_status())
     if breach is not None:
         raise HardwareError(f"robot {links.state.endpoint} not ready, nothing was moved: {breach.detail}")
     servo_state = links.servo.read_state()
     if any(servo_state.faults):
         raise HardwareError(f"servo {links.servo.endpoint}: a drive reports a fault before the run")
+    return servo_state
+
+
+def _checks(run: RunState, servo_state: ServoState, recovering: bool) -> tuple[np.ndarray, Route]:
+    """Where the robot stands (arm read now, wrist from `servo_state`); the route to the dock pose."""
+    links, plan = run.links, run.plan
     q_now = np.concatenate([links.state.read_joints_rad(), run.coupling.discs_to_joints(servo_state.discs_rad)[0, 1:3]])
     if recovering:
         return q_now, Route([q_now, q_now], "none: the recovery starts where the robot stands")

@@ -121,6 +121,28 @@ def test_robot_in_error_is_refused_before_motion(robot, tmp_path):
     assert "not ready, nothing was moved: robot reports an error, code 0x1002" in _one_error_line(result)
 
 
+def test_robot_in_error_is_refused_however_slow_the_check(robot, tmp_path, monkeypatch):
+    """The readiness check's status read delayed past several of the listen keeper's beats (a loaded PC): still
+    `not ready, nothing was moved`, not a safety stop by the keeper thread that read the error first."""
+    from suturecli.hardware.tm_state import TmStateClient
+
+    read_status = TmStateClient.read_status
+
+    def slow_first_read(self):
+        if not getattr(self, "_slowed", False):
+            self._slowed = True
+            time.sleep(0.3)  # the keeper beats every 20 ms
+        return read_status(self)
+
+    monkeypatch.setattr(TmStateClient, "read_status", slow_first_read)
+    with Emulator(robot) as emu:
+        emu.inject_error(0x1002)
+        result = runner.invoke(app, _args(emu, tmp_path, "--yes"))
+        assert emu.motion.started == []
+    assert result.exit_code == 3
+    assert "not ready, nothing was moved: robot reports an error, code 0x1002" in _one_error_line(result)
+
+
 def test_silent_server_times_out(tmp_path):
     """A server that accepts but never answers: exit 3 after the timeout, naming the port."""
     with socket.socket() as srv:
