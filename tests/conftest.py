@@ -101,6 +101,98 @@ def _wait_for_the_other_workers() -> None:
     _others_idle = True
 
 
+STEAL_MAX = 0.05  # the host may take at most this share of this machine's CPU time for a realtime test to start
+STEAL_WINDOW_S = 1.0  # ... since the last realtime test, or else over each of STEAL_QUIET windows in a row
+STEAL_QUIET = 2
+HOST_WAIT_S = 120.0  # the most one realtime test waits for that
+HOST_WAIT_TOTAL_S = 900.0  # ... and all of them together (the CI's time limit is 90 min)
+HOST_WAIT_PROPERTY = "host_wait"  # user property of a test that waited: (seconds, steal share if it gave up or -1)
+
+
+def _cpu_times() -> tuple[int, int] | None:
+    """(steal, total) CPU time of this machine so far [ticks] (/proc/stat; None where there is none). Steal is
+    the time the hypervisor gave this virtual machine's CPUs to others."""
+    try:
+        values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:9]]
+    except (OSError, ValueError, IndexError):
+        return None
+    return values[7], sum(values)
+
+
+def _steal_since(mark: tuple[int, int] | None) -> float | None:
+    now = _cpu_times()
+    if mark is None or now is None or now[1] - mark[1] < 50:  # under ~0.25 s of 2 CPUs: too short to tell
+        return None
+    return (now[0] - mark[0]) / (now[1] - mark[1])
+
+
+_since_last_test: list[tuple[int, int] | None] = [None]  # CPU times at the end of the last realtime test
+_host_waited_s = [0.0]  # by the realtime tests so far
+
+
+def _wait_for_the_host(item: pytest.Item) -> None:
+    """Hold a realtime test until the host has stopped taking this (virtual) machine's CPUs away.
+
+    A realtime test judges a run on wall-clock time, as the real control PC, a machine of its own, would be
+    judged. SCHED_FIFO makes the run win against other work on this machine (a CPU hog on one core), but not
+    against the hypervisor: with 20-40 % of the CPU time stolen (measured on the 2-core CI machine on a busy
+    host) the client stalls for 100 ms and more, and the test fails for want of a real-time machine, not of
+    the project. So the test starts once steal has stayed under STEAL_MAX since the last realtime test ended
+    (no wait), or else over STEAL_QUIET windows of STEAL_WINDOW_S in a row, or after HOST_WAIT_S (HOST_WAIT_TOTAL_S
+    for all of them; then it runs anyway, and its result stands). The waits are listed in the summary."""
+    import time
+
+    share = _steal_since(_since_last_test[0])
+    if share is not None and share <= STEAL_MAX:
+        return
+    t0, limit_s = time.monotonic(), min(HOST_WAIT_S, HOST_WAIT_TOTAL_S - _host_waited_s[0])
+    if limit_s <= 0.0:
+        return
+    try:
+        _wait_for_quiet(item, t0, limit_s)
+    finally:
+        _host_waited_s[0] += time.monotonic() - t0
+
+
+def _wait_for_quiet(item: pytest.Item, t0: float, limit_s: float) -> None:
+    import time
+
+    quiet, share = 0, None
+    while quiet < STEAL_QUIET:
+        mark = _cpu_times()
+        if mark is None:
+            return
+        time.sleep(STEAL_WINDOW_S)
+        share = _steal_since(mark)
+        quiet = quiet + 1 if share is not None and share <= STEAL_MAX else 0
+        if quiet < STEAL_QUIET and time.monotonic() - t0 >= limit_s:
+            item.user_properties.append((HOST_WAIT_PROPERTY, (time.monotonic() - t0, share or 0.0)))
+            return
+    waited = time.monotonic() - t0 - STEAL_QUIET * STEAL_WINDOW_S
+    if waited > 0.5:
+        item.user_properties.append((HOST_WAIT_PROPERTY, (waited, -1.0)))
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How long the realtime tests waited for the host (_wait_for_the_host), so a slow suite says why (from
+    the reports' user properties: under pytest-xdist the waits happen in a worker)."""
+    waits = {}
+    for reports in terminalreporter.stats.values():
+        for rep in reports:
+            for name, value in getattr(rep, "user_properties", ()):
+                if name == HOST_WAIT_PROPERTY:
+                    waits[(rep.nodeid, tuple(value))] = tuple(value)
+    if not waits:
+        return
+    _host_waits = [(nodeid, waited, share) for (nodeid, _), (waited, share) in waits.items()]
+    total = sum(w for _, w, _ in _host_waits)
+    terminalreporter.write_line(f"realtime tests waited {total:.0f} s in all for the host to stop stealing this "
+                                f"machine's CPU time (> {STEAL_MAX:.0%}):")
+    for nodeid, waited, share in _host_waits:
+        end = f", ran anyway at {share:.0%} steal" if share >= 0 else ""
+        terminalreporter.write_line(f"  {nodeid}: {waited:.0f} s{end}")
+
+
 @pytest.fixture(autouse=True)
 def _realtime_harness(request):
     """A realtime test's own thread must never hold up the emulator's, which shares this process.
@@ -119,6 +211,7 @@ def _realtime_harness(request):
     from suturecli.hardware.realtime import collector_paused
 
     _wait_for_the_other_workers()
+    _wait_for_the_host(request.node)
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(HARNESS_PRIORITY))
@@ -130,6 +223,7 @@ def _realtime_harness(request):
     finally:
         with contextlib.suppress(OSError, AttributeError):
             os.sched_setscheduler(0, policy, param)
+        _since_last_test[0] = _cpu_times()
 
 
 @pytest.fixture(scope="session")
