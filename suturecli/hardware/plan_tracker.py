@@ -6,6 +6,7 @@ import numpy as np
 
 OBSERVABLE_RAD_S = 2e-3  # below this planned arm speed, 10 ms of motion is lost in the feedback's resolution
 BEHIND_S, AHEAD_S = 0.05, 0.10  # search window around the predicted plan time [s]
+REACH_S = 1.0  # the farthest the window grows ahead of the prediction, before the pace is fitted [s]
 RATE_WINDOW_S = 1.0  # the progress rate is fitted over this much of the joint-based estimates [s]
 TIE_RAD = 1e-5  # plan samples within this of the nearest one are indistinguishable from it
 
@@ -30,6 +31,7 @@ class ProgressTracker:
         self.dt = float(np.median(dt)) if len(dt) else 1.0
         self.residual = 0.0  # off-path joint error of the last update [rad]
         self.pace = 1.0  # plan seconds per wall second
+        self.fitted = False  # whether pace has been fitted from the joints yet
         self._last: tuple[float, float] | None = None  # (wall, s)
         self._fits: list[tuple[float, float]] = []  # joint-based (wall, s) of the last RATE_WINDOW_S
 
@@ -43,14 +45,7 @@ class ProgressTracker:
         else:
             w0, s0 = self._last
             pred = min(s0 + self.pace * (wall_s - w0), float(self.t[-1]))
-        k_pred = self._index(pred)
-        lo = self._index(pred - BEHIND_S)
-        hi = self._index(pred + AHEAD_S)
-        d = np.linalg.norm(self.q[lo : hi + 1] - q_meas, axis=1)
-        # Samples the joints cannot tell apart (the arm at rest, or barely moving) are ties: the one nearest
-        # the prediction wins, so a resting arm's estimate moves at the controller's pace.
-        ties = np.flatnonzero(d <= d.min() + TIE_RAD)
-        k = lo + int(ties[np.argmin(np.abs(lo + ties - k_pred))])
+        k, ties = self._nearest(q_meas, pred)
         if self._last is not None and self.speed[k] < OBSERVABLE_RAD_S:
             s = pred if len(ties) > 1 else self._refine(k, q_meas)
         else:
@@ -61,11 +56,32 @@ class ProgressTracker:
         self._last = (wall_s, s)
         return s
 
+    def _nearest(self, q_meas: np.ndarray, pred: float) -> tuple[int, np.ndarray]:
+        """The plan sample nearest q_meas in the window around the prediction, and the samples tied with it.
+
+        Samples the joints cannot tell apart (the arm at rest, or barely moving) are ties: the one nearest the
+        prediction wins, so a resting arm's estimate moves at the controller's pace. Until the pace is fitted
+        (it is taken as 1 until then), the window grows ahead while its last sample is the nearest, up to REACH_S
+        past the prediction: on a controller faster than 1x (an emulator) a late sample puts the arm beyond it,
+        and it is found where it is, not called off the path at the window's edge. Once the pace is fitted the
+        prediction holds and the window stays as it is, and it never grows behind: an arm that fell behind is
+        what the tracking and follow checks are for.
+        """
+        k_pred, last = self._index(pred), len(self.t) - 1
+        lo, hi, hi_max = self._index(pred - BEHIND_S), self._index(pred + AHEAD_S), self._index(pred + REACH_S)
+        while True:
+            d = np.linalg.norm(self.q[lo : hi + 1] - q_meas, axis=1)
+            ties = np.flatnonzero(d <= d.min() + TIE_RAD)
+            k = lo + int(ties[np.argmin(np.abs(lo + ties - k_pred))])
+            if self.fitted or len(ties) > 1 or k < hi or hi >= min(hi_max, last):
+                return k, ties
+            lo, hi = hi - 1, self._index(self.t[hi] + AHEAD_S)
+
     def _fit(self, wall_s: float, s: float) -> None:
         self._fits = [(w, v) for w, v in self._fits if wall_s - w < RATE_WINDOW_S] + [(wall_s, s)]
         (w0, s0), (w1, s1) = self._fits[0], self._fits[-1]
         if w1 - w0 > 0.1:
-            self.pace = max((s1 - s0) / (w1 - w0), 0.0)
+            self.pace, self.fitted = max((s1 - s0) / (w1 - w0), 0.0), True
 
     def _off_path(self, s: float, q_meas: np.ndarray) -> float:
         """Largest joint difference [rad] between the measured joints and the plan at s (0 on the plan)."""

@@ -38,6 +38,32 @@ def test_tracker_follows_a_moving_arm_and_paces_through_a_rest():
     assert worst <= 0.002
 
 
+def test_an_arm_ahead_of_the_window_is_found_on_the_path_not_called_off_it():
+    """The arm read 0.3 s of plan ahead of the prediction (a controller at 4x seen through a 75 ms gap, before its
+    pace is fitted): found on the plan within 1 ms of where it is, no residual. One off the plan by 3 mrad still
+    shows its 3 mrad; once the pace is fitted the window does not grow: one 0.3 s behind the prediction (an arm
+    that stopped) or 0.3 s ahead of it is off the path."""
+    t = np.arange(0.0, 5.0, 0.002)
+    q = np.stack([0.2 * t + 0.01 * k * np.sin(t) for k in range(6)], axis=1)  # every joint moving
+    tracker = ProgressTracker(t, q)
+    assert abs(tracker.update(q[0], 0.0)) <= 1e-3
+    s_true = 0.3 + 0.075  # pace 1 predicts 0.075 s: the arm is 0.3 s past it
+    at = np.array([np.interp(s_true, t, q[:, j]) for j in range(6)])
+    assert abs(tracker.update(at, 0.075) - s_true) <= 1e-3 and tracker.residual <= 1e-6
+    off = at + np.array([3e-3, -3e-3, 0, 0, 0, 0])  # across the path (joints 1 and 2 move alike along it)
+    tracker.update(off, 0.08)
+    assert abs(tracker.residual - 3e-3) <= 3e-4
+    tracker = ProgressTracker(t, q)
+    for k in range(0, 1001, 5):  # along the plan at pace 1 to s = 2.0
+        tracker.update(q[k], t[k])
+    assert abs(tracker.rate() - 1.0) <= 1e-3
+    assert tracker.fitted
+    tracker.update(q[1000 - 150], 2.01)  # 0.3 s back
+    assert tracker.residual >= 0.2 * 0.25
+    tracker.update(q[1000 + 150], 2.02)  # 0.3 s ahead
+    assert tracker.residual >= 0.2 * 0.1
+
+
 def test_a_wrist_read_after_the_arm_is_judged_at_the_arms_time():
     """The wrist read 20 ms (of plan time) after the arm: a wrist on the plan at its own read is put on the plan
     at the arm's; one 1 mrad off stays 1 mrad off; the arm's joints are untouched."""
