@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -88,7 +89,6 @@ def _wait_for_the_other_workers() -> None:
     global _others_idle
     if _others_idle or "PYTEST_XDIST_WORKER" not in os.environ or not Path("/proc").is_dir():
         return
-    import time
 
     parent, me = os.getppid(), os.getpid()
     deadline = time.monotonic() + IDLE_WAIT_S
@@ -140,8 +140,6 @@ def _wait_for_the_host(item: pytest.Item) -> None:
     the project. So the test starts once steal has stayed under STEAL_MAX since the last realtime test ended
     (no wait), or else over STEAL_QUIET windows of STEAL_WINDOW_S in a row, or after HOST_WAIT_S (HOST_WAIT_TOTAL_S
     for all of them; then it runs anyway, and its result stands). The waits are listed in the summary."""
-    import time
-
     share = _steal_since(_since_last_test[0])
     if share is not None and share <= STEAL_MAX:
         return
@@ -155,8 +153,6 @@ def _wait_for_the_host(item: pytest.Item) -> None:
 
 
 def _wait_for_quiet(item: pytest.Item, t0: float, limit_s: float) -> None:
-    import time
-
     quiet, share = 0, None
     while quiet < STEAL_QUIET:
         mark = _cpu_times()
@@ -176,19 +172,14 @@ def _wait_for_quiet(item: pytest.Item, t0: float, limit_s: float) -> None:
 def pytest_terminal_summary(terminalreporter):
     """How long the realtime tests waited for the host (_wait_for_the_host), so a slow suite says why (from
     the reports' user properties: under pytest-xdist the waits happen in a worker)."""
-    waits = {}
-    for reports in terminalreporter.stats.values():
-        for rep in reports:
-            for name, value in getattr(rep, "user_properties", ()):
-                if name == HOST_WAIT_PROPERTY:
-                    waits[(rep.nodeid, tuple(value))] = tuple(value)
+    waits = sorted({(rep.nodeid, *value) for reports in terminalreporter.stats.values() for rep in reports
+                    for name, value in getattr(rep, "user_properties", ()) if name == HOST_WAIT_PROPERTY})
     if not waits:
-        return
-    _host_waits = [(nodeid, waited, share) for (nodeid, _), (waited, share) in waits.items()]
-    total = sum(w for _, w, _ in _host_waits)
+        return  # each phase's report carries the test's properties: the set keeps one of each
+    total = sum(w for _, w, _ in waits)
     terminalreporter.write_line(f"realtime tests waited {total:.0f} s in all for the host to stop stealing this "
                                 f"machine's CPU time (> {STEAL_MAX:.0%}):")
-    for nodeid, waited, share in _host_waits:
+    for nodeid, waited, share in waits:
         end = f", ran anyway at {share:.0%} steal" if share >= 0 else ""
         terminalreporter.write_line(f"  {nodeid}: {waited:.0f} s{end}")
 

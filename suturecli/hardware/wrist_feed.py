@@ -27,6 +27,7 @@ moves at most `PROFILE_S` of plan further than without a speed, then stands unti
 from __future__ import annotations
 
 import bisect
+import contextlib
 import threading
 from collections.abc import Callable
 from typing import NamedTuple
@@ -200,16 +201,13 @@ class WristFeed(HelperThread):
                 continue
             due = max(due + self.period_s, now)  # a late write is not followed by a burst
             cmd = self.command(now)
-            if cmd is None:
-                self._last_write = -np.inf  # no lease: the interval to the next write is not the feed's
-                continue
-            with self.servo.exclusive:
-                if self.clock() - now > REWORK_S:  # the loop had the bus: worked out again for the write's time
+            with self.servo.exclusive if cmd is not None else contextlib.nullcontext():
+                if cmd is not None and self.clock() - now > REWORK_S:  # the loop had the bus: worked out again
                     now = self.clock()
                     cmd = self.command(now)
-                    if cmd is None:
-                        self._last_write = -np.inf
-                        continue
+                if cmd is None:
+                    self._last_write = -np.inf  # no lease: the interval to the next write is not the feed's
+                    continue
                 try:
                     self.servo.write_targets(cmd.discs, cmd.speed)
                 except HardwareError as exc:

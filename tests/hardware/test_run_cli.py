@@ -111,14 +111,19 @@ def test_robot_not_in_listen_node(robot, tmp_path):
     assert f"127.0.0.1:{emu.tm_port}" in line and "not in its listen node" in line
 
 
-def test_robot_in_error_is_refused_before_motion(robot, tmp_path):
-    """A controller already in error: exit 3 naming the code, and nothing moves."""
+def _refused_in_error(robot, out: Path) -> None:
+    """A controller already in error (0x1002): the run exits 3 naming the code, and nothing moves."""
     with Emulator(robot) as emu:
         emu.inject_error(0x1002)
-        result = runner.invoke(app, _args(emu, tmp_path, "--yes"))
+        result = runner.invoke(app, _args(emu, out, "--yes"))
         assert emu.motion.started == []
     assert result.exit_code == 3
     assert "not ready, nothing was moved: robot reports an error, code 0x1002" in _one_error_line(result)
+
+
+def test_robot_in_error_is_refused_before_motion(robot, tmp_path):
+    """A controller already in error: exit 3 naming the code, and nothing moves."""
+    _refused_in_error(robot, tmp_path)
 
 
 def test_robot_in_error_is_refused_however_slow_the_check(robot, tmp_path, monkeypatch):
@@ -135,12 +140,7 @@ def test_robot_in_error_is_refused_however_slow_the_check(robot, tmp_path, monke
         return read_status(self)
 
     monkeypatch.setattr(TmStateClient, "read_status", slow_first_read)
-    with Emulator(robot) as emu:
-        emu.inject_error(0x1002)
-        result = runner.invoke(app, _args(emu, tmp_path, "--yes"))
-        assert emu.motion.started == []
-    assert result.exit_code == 3
-    assert "not ready, nothing was moved: robot reports an error, code 0x1002" in _one_error_line(result)
+    _refused_in_error(robot, tmp_path)
 
 
 def test_silent_server_times_out(tmp_path):
