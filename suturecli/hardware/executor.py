@@ -67,11 +67,17 @@ class RunOutcome(NamedTuple):
         return float(np.max(np.diff(self.wall_t))) if len(self.wall_t) >= 2 else 0.0
 
     def stall_note(self) -> str:
-        """" (the control loop once went N ms without a sample: this PC stalled)" when it went longer than
-        LOOP_STALL_S, else "": said beside an accuracy miss, which such a stall explains."""
-        gap = self.loop_longest_gap_s
-        return f" (the control loop once went {gap * 1e3:.0f} ms without a sample: this PC stalled)" \
-            if gap > LOOP_STALL_S else ""
+        """stall_note(loop_longest_gap_s) of this run."""
+        return stall_note(self.loop_longest_gap_s)
+
+
+def stall_note(loop_longest_gap_s: float) -> str:
+    """" (the control loop once went N ms without a sample: this PC stalled)" when it went longer than
+    LOOP_STALL_S, else "": said beside an accuracy miss, which such a stall explains (also from a summary.json's
+    loop_longest_gap_s)."""
+    gap = loop_longest_gap_s
+    return f" (the control loop once went {gap * 1e3:.0f} ms without a sample: this PC stalled)" \
+        if gap > LOOP_STALL_S else ""
 
 
 def describe(plan: Plan, program: RunProgram, ep: Endpoints, q_now: np.ndarray, speed_fraction: float,

@@ -9,12 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from suturecli.emulator.recording import kill_trial, read_record, record_errors
+from suturecli.emulator.recording import kill_trial, read_record
 from suturecli.emulator.server import Emulator
 from suturecli.files.writers import RowWriter
 from suturecli.hardware.executor import LOG_HEADER, Endpoints, execute
 from suturecli.hardware.program import build_program
-from suturecli.hardware.servo import ServoClient
 from suturecli.model.kinematics import Kinematics, pose_rcm_error
 from suturecli.planning.body import BodyMonitor
 from suturecli.planning.segment import SUTURE
@@ -86,27 +85,3 @@ def test_a_slow_control_pc_stops_the_run_before_the_queue_runs_dry(default_plan,
     assert ("servo watchdog holds" in out.breach.detail and "stalled" in out.breach.detail) or \
         "fell behind" in out.breach.detail
     assert not any(e.startswith("queue dry") for e in events)  # stopped while motion was still queued
-
-
-def test_the_default_run_on_the_servo_arm_tracks_and_keeps_the_queue_bounded(default_plan, tmp_path):
-    """Default task, default (servo) emulator: exit-0 outcome, record tip <= 0.5 mm, RCM <= 0.2 mm, queue <= look-ahead."""
-    plan = default_plan
-    with Emulator(plan.robot, record=tmp_path / "record.csv") as emu:
-        emu.set_joints_rad(plan.q[0])
-        ep = Endpoints("127.0.0.1", emu.tm_port, emu.modbus_port, f"127.0.0.1:{emu.servo_port}")
-        with RowWriter(tmp_path / "run.csv", LOG_HEADER) as log:
-            out = execute(plan, build_program(plan), ep, log, lambda text: True)
-        t0 = next(t for t, kind in emu.motion.started if kind == "pvt")
-        deepest = max(depth for _, depth in emu.queue_depths)
-        servo = ServoClient.open(f"127.0.0.1:{emu.servo_port}", plan.robot.config.servo)
-        try:
-            watchdog = servo.read_watchdog_s()
-        finally:
-            servo.close()
-    assert out.completed and out.breach is None, out.breach
-    t, q = read_record(tmp_path / "record.csv")
-    err = record_errors(plan, t, q, t0, stride=2)
-    assert err.tip_error_max_m <= 5e-4 and err.rcm_error_max_m <= 2e-4, f"{err}{out.stall_note()}"
-    segment = plan.robot.config.tm.min_segment_s
-    assert deepest <= plan.loaded.task.run.lookahead_s + segment + 0.01  # never more than the look-ahead queued
-    assert watchdog == (plan.robot.config.servo.watchdog_s,) * 4  # the run set the drives' watchdog

@@ -16,9 +16,12 @@ import yaml
 from typer.testing import CliRunner
 
 from suturecli.cli import app
+from suturecli.emulator.recording import read_record, record_errors
 from suturecli.emulator.server import Emulator
 from suturecli.errors import InfeasibleError
+from suturecli.hardware.executor import stall_note
 from suturecli.hardware.program import check_arm_path, pvt_grid
+from suturecli.hardware.servo import ServoClient
 from suturecli.spec.resources import default_task_path, robots_dir
 
 runner = CliRunner()
@@ -39,7 +42,9 @@ def _one_error_line(result) -> str:
 
 @pytest.mark.realtime
 def test_run_completes_from_off_start_with_files(robot, default_plan, tmp_path):
-    """From beside the dock pose run approaches, streams dock to dock, completes (exit 0), writes run.csv, summary, PNGs.
+    """From beside the dock pose run approaches, streams dock to dock, completes (exit 0), writes run.csv, summary, PNGs;
+    the emulator's servo arm, as its own record measures it, tracks the plan (tip <= 0.5 mm, RCM <= 0.2 mm) with
+    never more than the look-ahead queued, and the run set the drives' watchdog.
 
     At emulator speed 1: the tip accuracy asserted is the real one, which a 2x emulator would halve the
     control PC's timing margin for (the wrist's drives take positions only; a stalled loop stalls them).
@@ -52,11 +57,25 @@ def test_run_completes_from_off_start_with_files(robot, default_plan, tmp_path):
         result = subprocess.run([exe, *args], capture_output=True, text=True,
                                 timeout=300, check=False)  # a whole run in its own process
         kinds = [k for _, k in emu.motion.started]
+        path_start = next(t for t, kind in emu.motion.started if kind == "pvt")
+        deepest = max(depth for _, depth in emu.queue_depths)
+        servo = ServoClient.open(f"127.0.0.1:{emu.servo_port}", robot.config.servo)
+        try:
+            watchdog = servo.read_watchdog_s()
+        finally:
+            servo.close()
     assert result.returncode == 0, result.stdout + result.stderr
     assert kinds == ["ptp", "pvt"]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["completed"] is True and summary["ok"] is True and summary["stop_cause"] is None
     assert summary["rcm_error_max_m"] <= 5e-4 and summary["tip_error_max_m"] <= 5e-4
+    t, q = read_record(rec)
+    err = record_errors(default_plan, t, q, path_start, stride=2)
+    assert err.tip_error_max_m <= 5e-4 and err.rcm_error_max_m <= 2e-4, \
+        f"{err}{stall_note(summary['loop_longest_gap_s'])}"
+    segment = robot.config.tm.min_segment_s
+    assert deepest <= default_plan.loaded.task.run.lookahead_s + segment + 0.01  # never more than the look-ahead
+    assert watchdog == (robot.config.servo.watchdog_s,) * 4
     assert summary["starts_outside_body"] and summary["ends_outside_body"]
     log = np.genfromtxt(tmp_path / "out" / "run.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
     phases = [p for p in dict.fromkeys(log["phase"]) if p != "dock"]  # "dock" is the path's first and last instant
