@@ -7,8 +7,9 @@ Starts an Emulator on 127.0.0.1 (free ports, the robot file's 0.1 s data timeout
 real CLI in a subprocess on the default task and records the wall time of every packet the listen node
 receives. `--hog N` runs N `yes > /dev/null` processes meanwhile (a loaded control PC). Prints one JSON
 document: packets (all, and PVT packets with their points: min, median, max), the longest gap between two
-packets from the connection to the end (idle or loaded), the client's own longest gap (summary.json), and
-the emulator record's tip and RCM errors against the plan. Only 127.0.0.1 is ever contacted.
+packets from the connection to the end (idle or loaded), the client's own longest gap (summary.json), the
+deepest PVT queue the emulator held (against run.lookahead_s), and the emulator record's tip and RCM errors
+against the plan. Only 127.0.0.1 is ever contacted.
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ def main() -> None:
                 proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
                 pvt = [ts for ts, kind in emu.motion.started if kind == "pvt"]
                 timeouts = sum(e.startswith("listen node left: data timeout") for _, e in emu.events)
+                deepest = max((depth for _, depth in emu.queue_depths), default=0.0)
             summary = json.loads((work / "out" / "summary.json").read_text())
             gaps = np.diff(np.array(arrivals))
             out = {
@@ -87,6 +89,7 @@ def main() -> None:
                 "gap_p99_received_s": float(np.percentile(gaps, 99)) if len(gaps) else None,
                 "longest_gap_sent_s": summary.get("listen_longest_gap_s"),
                 "data_timeouts_fired": timeouts, "commissioned": summary.get("commissioned"),
+                "deepest_queue_s": deepest, "lookahead_s": plan.loaded.task.run.lookahead_s,
                 "feedback_rate_hz": summary.get("feedback_rate_hz"),
             }
             if pvt and summary.get("completed"):

@@ -32,6 +32,7 @@ class ProgressTracker:
         self.residual = 0.0  # off-path joint error of the last update [rad]
         self.pace = 1.0  # plan seconds per wall second
         self.fitted = False  # whether pace has been fitted from the joints yet
+        self.left_start = False  # whether the arm has been found where the plan moves observably
         self._last: tuple[float, float] | None = None  # (wall, s)
         self._fits: list[tuple[float, float]] = []  # joint-based (wall, s) of the last RATE_WINDOW_S
 
@@ -39,16 +40,23 @@ class ProgressTracker:
         return int(np.clip(round((s - self.t[0]) / self.dt), 0, len(self.t) - 1))
 
     def update(self, q_meas: np.ndarray, wall_s: float) -> float:
-        """Plan time [s] of the measured arm joints q_meas (6,) read at wall time wall_s."""
+        """Plan time [s] of the measured arm joints q_meas (6,) read at wall time wall_s.
+
+        The path leaves its first pose from rest, so its first ~0.1 s lie within a tenth of a milliradian of it,
+        closer than an arm that an approach left settling beside it: until the arm is found where the plan moves
+        observably, its nearest sample is no measure of progress (70 ms into the plan was seen, and the stream's
+        look-ahead and the wrist went that far ahead of the arm), and the estimate follows the pace from the start.
+        """
         if self._last is None:
             pred = float(self.t[0])
         else:
             w0, s0 = self._last
             pred = min(s0 + self.pace * (wall_s - w0), float(self.t[-1]))
         k, ties = self._nearest(q_meas, pred)
-        if self._last is not None and self.speed[k] < OBSERVABLE_RAD_S:
-            s = pred if len(ties) > 1 else self._refine(k, q_meas)
+        if self.speed[k] < OBSERVABLE_RAD_S:
+            s = pred if len(ties) > 1 or not self.left_start else self._refine(k, q_meas)
         else:
+            self.left_start = True
             s = self._refine(k, q_meas)
             if len(ties) == 1:
                 self._fit(wall_s, s)

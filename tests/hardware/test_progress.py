@@ -38,6 +38,21 @@ def test_tracker_follows_a_moving_arm_and_paces_through_a_rest():
     assert worst <= 0.002
 
 
+def test_an_arm_settling_beside_the_start_is_at_the_plans_start_not_further_on(default_plan):
+    """The default path leaves its first pose from rest: its first ~0.1 s lie within 10 urad of it. An arm that
+    the approach left 0.116 mrad beside it (joints 1 and 6, as a CI run's first path sample found it) and that
+    settles onto the path as it starts (20 ms): the estimate starts at the plan's start and keeps within 2 ms
+    of the arm. (The nearest sample put it 71 ms ahead in that run, and 0.46 s of motion was then queued
+    against the 0.4 s look-ahead.)"""
+    t, q = default_plan.t - default_plan.t[0], default_plan.q[:, :6]
+    offset = np.array([-1.16e-4, 0.0, 0.0, 0.0, 0.0, -1.16e-4])
+    tracker = ProgressTracker(t, q)
+    estimates = [(w, tracker.update(np.array([np.interp(w, t, q[:, j]) for j in range(6)]) + offset * np.exp(-w / 0.02), w))
+                 for w in np.arange(0.0, 2.0, 0.005)]
+    assert estimates[0][1] == 0.0
+    assert max(abs(s - w) for w, s in estimates) <= 0.002
+
+
 def test_an_arm_ahead_of_the_window_is_found_on_the_path_not_called_off_it():
     """The arm read 0.3 s of plan ahead of the prediction (a controller at 4x seen through a 75 ms gap, before its
     pace is fitted): found on the plan within 1 ms of where it is, no residual. One off the plan by 3 mrad still
