@@ -42,7 +42,7 @@ class ProgressTracker:
     def update(self, q_meas: np.ndarray, wall_s: float) -> float:
         """Plan time [s] of the measured arm joints q_meas (6,) read at wall time wall_s.
 
-        The path leaves its first pose from rest, so its first ~0.1 s lie within a tenth of a milliradian of it,
+        The path leaves its first pose from rest, so its first 0.1 s lie within 25 µrad of it,
         closer than an arm that an approach left settling beside it: until the arm is found where the plan moves
         observably, its nearest sample is no measure of progress (70 ms into the plan was seen, and the stream's
         look-ahead and the wrist went that far ahead of the arm), and the estimate follows the pace from the start.

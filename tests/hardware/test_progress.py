@@ -39,7 +39,7 @@ def test_tracker_follows_a_moving_arm_and_paces_through_a_rest():
 
 
 def test_an_arm_settling_beside_the_start_is_at_the_plans_start_not_further_on(default_plan):
-    """The default path leaves its first pose from rest: its first ~0.1 s lie within 10 urad of it. An arm that
+    """The default path leaves its first pose from rest: its first 0.1 s lie within 25 urad of it. An arm that
     the approach left 0.116 mrad beside it (joints 1 and 6, as a CI run's first path sample found it) and that
     settles onto the path as it starts (20 ms): the estimate starts at the plan's start and keeps within 2 ms
     of the arm. (The nearest sample put it 71 ms ahead in that run, and 0.46 s of motion was then queued
