@@ -69,9 +69,10 @@ class ProgressTracker:
 
         Samples the joints cannot tell apart (the arm at rest, or barely moving) are ties: the one nearest the
         prediction wins, so a resting arm's estimate moves at the controller's pace. Until the pace is fitted
-        (it is taken as 1 until then), the window grows ahead while its last sample is the nearest, up to REACH_S
-        past the prediction: on a controller faster than 1x (an emulator) a late sample puts the arm beyond it,
-        and it is found where it is, not called off the path at the window's edge. Once the pace is fitted the
+        (it is taken as 1 until then), the window grows ahead while its last sample is the nearest or tied with
+        it, up to REACH_S past the prediction: on a controller faster than 1x (an emulator) a late sample puts the
+        arm beyond it, and it is found where it is, not called off the path at the window's edge (where the plan
+        barely moves, as it leaves its first pose, the window's last samples are all tied with the nearest). Once the pace is fitted the
         prediction holds and the window stays as it is, and it never grows behind: an arm that fell behind is
         what the tracking and follow checks are for.
         """
@@ -81,7 +82,7 @@ class ProgressTracker:
             d = np.linalg.norm(self.q[lo : hi + 1] - q_meas, axis=1)
             ties = np.flatnonzero(d <= d.min() + TIE_RAD)
             k = lo + int(ties[np.argmin(np.abs(lo + ties - k_pred))])
-            if self.fitted or len(ties) > 1 or k < hi or hi >= min(hi_max, last):
+            if self.fitted or lo + int(ties[-1]) < hi or hi >= min(hi_max, last):
                 return k, ties
             lo, hi = hi - 1, self._index(self.t[hi] + AHEAD_S)
 

@@ -53,6 +53,24 @@ def test_an_arm_settling_beside_the_start_is_at_the_plans_start_not_further_on(d
     assert max(abs(s - w) for w, s in estimates) <= 0.002
 
 
+def test_an_arm_at_4x_found_after_a_stall_at_the_start_is_on_the_path(default_plan):
+    """A controller at 4x and a loop that stalls 0.1 s right after its first sample: the arm is then 0.42 s into
+    the default path, beyond the window around the pace-1 prediction, whose last samples (where the plan barely
+    moves) are all tied with the nearest. The window grows on through them: the arm is found on the path (a
+    residual under 0.2 mrad; 4.1 mrad, a tracking stop, when ties ended the search), and the estimate is within
+    2 ms of it from then on."""
+    t, q = default_plan.t - default_plan.t[0], default_plan.q[:, :6]
+    tracker = ProgressTracker(t, q)
+    tracker.update(q[0], 0.0)
+    residuals, errors = [], []
+    for w in np.arange(0.105, 0.4, 0.005):
+        s = tracker.update(np.array([np.interp(4.0 * w, t, q[:, j]) for j in range(6)]), w)
+        residuals.append(tracker.residual)
+        errors.append(abs(s - 4.0 * w))
+    assert max(residuals) < 2e-4
+    assert max(errors) <= 0.002
+
+
 def test_an_arm_ahead_of_the_window_is_found_on_the_path_not_called_off_it():
     """The arm read 0.3 s of plan ahead of the prediction (a controller at 4x seen through a 75 ms gap, before its
     pace is fitted): found on the plan within 1 ms of where it is, no residual. One off the plan by 3 mrad still
