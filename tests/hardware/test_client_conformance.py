@@ -132,7 +132,10 @@ class FakeNode:
         threading.Thread(target=self._accept, daemon=True).start()
 
     def _accept(self) -> None:
-        self.conn, _ = self.sock.accept()
+        try:
+            self.conn, _ = self.sock.accept()
+        except OSError:  # closed by a test that ended before a client connected
+            pass
 
     def send(self, raw: bytes) -> None:
         while self.conn is None:
