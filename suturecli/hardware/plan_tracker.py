@@ -72,9 +72,9 @@ class ProgressTracker:
         (it is taken as 1 until then), the window grows ahead while its last sample is the nearest or tied with
         it, up to REACH_S past the prediction: on a controller faster than 1x (an emulator) a late sample puts the
         arm beyond it, and it is found where it is, not called off the path at the window's edge (where the plan
-        barely moves, as it leaves its first pose, the window's last samples are all tied with the nearest). Once the pace is fitted the
-        prediction holds and the window stays as it is, and it never grows behind: an arm that fell behind is
-        what the tracking and follow checks are for.
+        barely moves, as it leaves its first pose, the window's last samples are all tied with the nearest). Once
+        the pace is fitted the prediction holds and the window stays as it is, and it never grows behind: an arm
+        that fell behind is what the tracking and follow checks are for.
         """
         k_pred, last = self._index(pred), len(self.t) - 1
         lo, hi, hi_max = self._index(pred - BEHIND_S), self._index(pred + AHEAD_S), self._index(pred + REACH_S)
