@@ -7,6 +7,11 @@ import numpy as np
 from suturecli.hardware.plan_tracker import DiscLag, ProgressTracker
 
 
+def _on_plan(t: np.ndarray, q: np.ndarray, s: float) -> np.ndarray:
+    """The plan's arm joints q (K, 6) at plan time s, interpolated between its samples at t."""
+    return np.array([np.interp(s, t, q[:, j]) for j in range(q.shape[1])])
+
+
 def test_disc_lag_estimate_finds_a_drive_that_follows_12_ms_late():
     """Targets ramping, discs measured as the targets 12 ms earlier: the estimate converges to 12 ms (+-1)."""
     lag = DiscLag()
@@ -47,8 +52,7 @@ def test_an_arm_settling_beside_the_start_is_at_the_plans_start_not_further_on(d
     t, q = default_plan.t - default_plan.t[0], default_plan.q[:, :6]
     offset = np.array([-1.16e-4, 0.0, 0.0, 0.0, 0.0, -1.16e-4])
     tracker = ProgressTracker(t, q)
-    estimates = [(w, tracker.update(np.array([np.interp(w, t, q[:, j]) for j in range(6)]) + offset * np.exp(-w / 0.02), w))
-                 for w in np.arange(0.0, 2.0, 0.005)]
+    estimates = [(w, tracker.update(_on_plan(t, q, w) + offset * np.exp(-w / 0.02), w)) for w in np.arange(0.0, 2.0, 0.005)]
     assert estimates[0][1] == 0.0
     assert max(abs(s - w) for w, s in estimates) <= 0.002
 
@@ -64,7 +68,7 @@ def test_an_arm_at_4x_found_after_a_stall_at_the_start_is_on_the_path(default_pl
     tracker.update(q[0], 0.0)
     residuals, errors = [], []
     for w in np.arange(0.105, 0.4, 0.005):
-        s = tracker.update(np.array([np.interp(4.0 * w, t, q[:, j]) for j in range(6)]), w)
+        s = tracker.update(_on_plan(t, q, 4.0 * w), w)
         residuals.append(tracker.residual)
         errors.append(abs(s - 4.0 * w))
     assert max(residuals) < 2e-4
@@ -81,7 +85,7 @@ def test_an_arm_ahead_of_the_window_is_found_on_the_path_not_called_off_it():
     tracker = ProgressTracker(t, q)
     assert abs(tracker.update(q[0], 0.0)) <= 1e-3
     s_true = 0.3 + 0.075  # pace 1 predicts 0.075 s: the arm is 0.3 s past it
-    at = np.array([np.interp(s_true, t, q[:, j]) for j in range(6)])
+    at = _on_plan(t, q, s_true)
     assert abs(tracker.update(at, 0.075) - s_true) <= 1e-3 and tracker.residual <= 1e-6
     off = at + np.array([3e-3, -3e-3, 0, 0, 0, 0])  # across the path (joints 1 and 2 move alike along it)
     tracker.update(off, 0.08)
