@@ -81,14 +81,14 @@ def program(fast_plan):
     return build_program(fast_plan)
 
 
-def _run(plan, program, tmp_path, faults=(), during=None, log_cls=RowWriter, arm="servo", delay_s=0.1):
+def _run(plan, program, tmp_path, faults=(), during=None, log_cls=RowWriter, arm="servo", delay_s=0.1, quirks=()):
     """Run on a docked emulator (already at the start pose); `during(emu)` runs in a thread after delay_s.
 
     Tests of how fast the supervisor stops use arm="ideal": their "no motion after the stop" checks that the
     emulator obeys the stop at once; the servo arm's deceleration after a stop is tested in test_emulator_arm.py.
     """
     rec = tmp_path / "record.csv"
-    emu = fast_emulator(plan.robot, record=rec, faults=faults, arm=arm)
+    emu = fast_emulator(plan.robot, record=rec, faults=faults, arm=arm, quirks=list(quirks))
     emu.start()
     try:
         emu.set_joints_rad(plan.q[0])
@@ -238,6 +238,18 @@ def test_interrupt_stops_the_robot(plan, program, tmp_path):
     assert out.breach.cause == "interrupted", out.breach
     assert "StopAndClearBuffer(0): ok" in out.stop_notes and "servos held" in out.stop_notes
     assert any(e.startswith("stop") for _, e in emu.events)
+
+
+def test_a_late_stop_reply_with_the_arm_at_rest_leaves_the_project_running(plan, program, tmp_path):
+    """slow-stop-reply:0.2 (the stop acts at once, its reply comes 0.2 s later): the arm at rest is what the stop
+    is judged by, so the project is not stopped (coil 7105), and `--recover` can still reach the listen node."""
+    out, emu, _ = _run(plan, program, tmp_path, log_cls=_InterruptingLog, quirks=["slow-stop-reply:0.2"])
+    assert out.breach.cause == "interrupted", out.breach
+    assert "servos held" in out.stop_notes, out.stop_notes
+    assert not any("7105" in note for note in out.stop_notes), out.stop_notes
+    events = [e for _, e in emu.events]
+    assert "stop coil" not in events, events
+    assert any(e.startswith("stop") for e in events), events  # the stop script acted
 
 
 def test_tight_limits_come_from_the_task(plan, program, tmp_path):
